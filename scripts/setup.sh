@@ -19,7 +19,8 @@ ldconfig -p 2>/dev/null | grep -q 'libEGL.so.1 ' || need_pkgs+=(libegl1)
 ldconfig -p 2>/dev/null | grep -q 'libEGL_mesa.so.0' || need_pkgs+=(libegl-mesa0)
 ldconfig -p 2>/dev/null | grep -q 'libGL.so.1 ' || need_pkgs+=(libgl1)
 ldconfig -p 2>/dev/null | grep -q 'libgbm.so.1' || need_pkgs+=(libgbm1)
-ls /usr/lib/*/dri/swrast_dri.so /usr/lib/*/dri/libdril_dri.so >/dev/null 2>&1 || need_pkgs+=(libgl1-mesa-dri)
+compgen -G '/usr/lib/*/dri/swrast_dri.so' >/dev/null || compgen -G '/usr/lib/*/dri/libdril_dri.so' >/dev/null \
+  || need_pkgs+=(libgl1-mesa-dri)
 if [ ${#need_pkgs[@]} -gt 0 ]; then
   if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
     log "installing system packages for EGL: ${need_pkgs[*]}"
