@@ -40,7 +40,9 @@ class CameraIntrinsics:
 
     def __post_init__(self) -> None:
         if self.width <= 0 or self.height <= 0:
-            raise ValueError(f"CameraIntrinsics: width and height must be positive, got {self.width}x{self.height}")
+            raise ValueError(
+                f"CameraIntrinsics: width and height must be positive, got {self.width}x{self.height}"
+            )
         if self.fx <= 0 or self.fy <= 0:
             raise ValueError(f"CameraIntrinsics: fx and fy must be positive, got fx={self.fx}, fy={self.fy}")
 
@@ -53,9 +55,9 @@ class CameraIntrinsics:
         return cls(fx=f, fy=f, cx=width / 2.0, cy=height / 2.0, width=int(width), height=int(height))
 
     @classmethod
-    def from_matrix(cls, K: np.ndarray, width: int, height: int) -> CameraIntrinsics:  # noqa: N803
+    def from_matrix(cls, K: np.ndarray, width: int, height: int) -> CameraIntrinsics:
         """From a 3x3 intrinsics matrix ``K`` (pixels)."""
-        K = np.asarray(K, dtype=np.float64)  # noqa: N806
+        K = np.asarray(K, dtype=np.float64)
         if K.shape != (3, 3):
             raise ValueError(f"CameraIntrinsics.from_matrix: K must be 3x3, got shape {K.shape}")
         return cls(float(K[0, 0]), float(K[1, 1]), float(K[0, 2]), float(K[1, 2]), int(width), int(height))

@@ -80,7 +80,7 @@ class VoxelGridSpec:
     @property
     def grid_to_world(self) -> np.ndarray:
         """``[4, 4]`` transform from grid-frame metres (corner at 0) to world."""
-        T = np.eye(4)  # noqa: N806
+        T = np.eye(4)
         T[:3, :3], T[:3, 3] = self.rotation, self.origin
         return T
 
@@ -133,7 +133,12 @@ class VoxelGridSpec:
         unknown = set(d) - {"origin", "voxel_size", "shape", "rotation"}
         if unknown:
             raise ValueError(f"VoxelGridSpec.from_dict: unknown keys {sorted(unknown)}")
-        return cls(np.asarray(d["origin"]), d["voxel_size"], tuple(d["shape"]), np.asarray(d.get("rotation", np.eye(3))))  # type: ignore[arg-type]
+        return cls(
+            np.asarray(d["origin"]),
+            d["voxel_size"],
+            tuple(d["shape"]),
+            np.asarray(d.get("rotation", np.eye(3))),
+        )  # type: ignore[arg-type]
 
 
 def heading_yaw(cam_to_world: np.ndarray) -> float:
