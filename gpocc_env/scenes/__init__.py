@@ -1,5 +1,32 @@
-"""Scenes: the semantic scene type, the procedural generator, file loaders and bundled scenes."""
+"""Scenes: the semantic scene type, the procedural generator, file loaders and bundled scenes.
 
+Entry points: :func:`generate_scene` / :func:`scene_for_split` (procedural, seeded), :func:`save_scene`
+/ :func:`load_scene` (GLB + JSON sidecar), :func:`load_scene_file` (GLB / glTF / OBJ / PLY made
+elsewhere), :func:`load_bundled_scene` (``assets/scenes``) and :func:`resolve_scene` (any of these).
+"""
+
+from gpocc_env.scenes.bundled import list_bundled_scenes, load_bundled_scene
+from gpocc_env.scenes.errors import SceneLoadError
+from gpocc_env.scenes.io import load_scene, save_scene
+from gpocc_env.scenes.loaders import NameRules, load_scene_file
+from gpocc_env.scenes.procedural import SPLITS, GeneratorConfig, generate_scene, scene_for_split
+from gpocc_env.scenes.resolve import resolve_scene
 from gpocc_env.scenes.scene import PartKind, ScenePart, SemanticScene
 
-__all__ = ["PartKind", "ScenePart", "SemanticScene"]
+__all__ = [
+    "SPLITS",
+    "GeneratorConfig",
+    "NameRules",
+    "PartKind",
+    "SceneLoadError",
+    "ScenePart",
+    "SemanticScene",
+    "generate_scene",
+    "list_bundled_scenes",
+    "load_bundled_scene",
+    "load_scene",
+    "load_scene_file",
+    "resolve_scene",
+    "save_scene",
+    "scene_for_split",
+]
