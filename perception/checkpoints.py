@@ -1,0 +1,155 @@
+"""Save and load GPOcc / GPOcc++ checkpoints, config inside, without arbitrary pickles.
+
+A checkpoint is a plain dict written with ``torch.save``::
+
+    {"format": "gpocc-env/gpocc-checkpoint", "format_version": 1, "package_version": "0.1.0",
+     "config": GPOccConfig.to_dict(), "state_dict": {...tensors...}, "extra": {...plain values...}}
+
+and read back with ``torch.load(weights_only=True)``, which only un-pickles tensors and plain
+containers: a file cannot run code on load. ``extra`` (e.g. the training step, metrics) must hold
+only str / int / float / bool / None / lists / dicts / tensors.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from perception.models.config import GPOccConfig
+from perception.models.gpocc import GPOccModel
+
+logger = logging.getLogger(__name__)
+
+CHECKPOINT_FORMAT: str = "gpocc-env/gpocc-checkpoint"
+CHECKPOINT_FORMAT_VERSION: int = 1
+_REQUIRED_KEYS: tuple[str, ...] = ("format", "format_version", "package_version", "config", "state_dict")
+
+
+class CheckpointError(RuntimeError):
+    """A file that is not a GPOcc checkpoint of this package, or one it cannot load."""
+
+
+def package_version() -> str:
+    try:
+        return metadata.version("gpocc-env")
+    except metadata.PackageNotFoundError:  # pragma: no cover - source tree without install
+        return "0+unknown"
+
+
+@dataclass
+class LoadedCheckpoint:
+    """What :func:`load_checkpoint` returns.
+
+    Attributes:
+        model: The model, weights loaded, in eval mode, on the requested device.
+        config: Its configuration.
+        extra: The ``extra`` dict given to :func:`save_checkpoint`.
+        package_version: Version of gpocc-env that wrote the file.
+    """
+
+    model: GPOccModel
+    config: GPOccConfig
+    extra: dict[str, Any] = field(default_factory=dict)
+    package_version: str = ""
+
+
+def save_checkpoint(
+    path: str | Path,
+    model: GPOccModel,
+    config: GPOccConfig | None = None,
+    extra: dict[str, Any] | None = None,
+) -> Path:
+    """Write ``model``'s weights and config to ``path`` (parent folders are created).
+
+    Args:
+        path: Destination file (conventionally ``*.pt``).
+        model: The model to save.
+        config: Its config; defaults to ``model.config`` and must equal it when given.
+        extra: Plain values stored alongside (training step, metrics, ...).
+    """
+    config = model.config if config is None else config
+    if config != model.config:
+        raise ValueError("save_checkpoint: config differs from model.config; pass the model's own config")
+    payload = {
+        "format": CHECKPOINT_FORMAT,
+        "format_version": CHECKPOINT_FORMAT_VERSION,
+        "package_version": package_version(),
+        "config": config.to_dict(),
+        "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
+        "extra": dict(extra or {}),
+    }
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save(payload, tmp)
+    tmp.replace(path)  # atomic: a crash never leaves a half-written checkpoint behind
+    logger.info("saved checkpoint %s", path)
+    return path
+
+
+def read_checkpoint(path: str | Path) -> dict[str, Any]:
+    """The checked raw payload of a checkpoint file (no model built).
+
+    Raises:
+        FileNotFoundError: ``path`` does not exist.
+        CheckpointError: the file is not ours, was written by an incompatible format version, or
+            lacks required keys.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"GPOcc checkpoint {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle errors, zip errors, unsafe globals: all mean "not ours"
+        raise CheckpointError(
+            f"{path} is not a GPOcc checkpoint of gpocc-env (torch.load(weights_only=True) failed: {exc})"
+        ) from exc
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{path} is not a GPOcc checkpoint of gpocc-env (no 'format': {CHECKPOINT_FORMAT!r} entry); "
+            "write checkpoints with perception.checkpoints.save_checkpoint"
+        )
+    missing = [k for k in _REQUIRED_KEYS if k not in payload]
+    if missing:
+        raise CheckpointError(f"{path}: checkpoint lacks required keys {missing}")
+    if payload["format_version"] != CHECKPOINT_FORMAT_VERSION:
+        raise CheckpointError(
+            f"{path}: checkpoint format version {payload['format_version']} (written by gpocc-env "
+            f"{payload['package_version']}) is not supported; this is gpocc-env {package_version()}, "
+            f"format version {CHECKPOINT_FORMAT_VERSION}"
+        )
+    return payload
+
+
+def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> LoadedCheckpoint:
+    """Build the model a checkpoint describes and load its weights (strictly: every key must match).
+
+    Raises:
+        CheckpointError: see :func:`read_checkpoint`; also for a config this version cannot build or
+            weights that do not match the architecture.
+    """
+    payload = read_checkpoint(path)
+    try:
+        config = GPOccConfig.from_dict(payload["config"])
+    except (TypeError, ValueError) as exc:
+        raise CheckpointError(
+            f"{path}: its config cannot be built by gpocc-env {package_version()} "
+            f"(written by {payload['package_version']}): {exc}"
+        ) from exc
+    model = GPOccModel(config)
+    try:
+        result = model.load_state_dict(payload["state_dict"], strict=False)
+    except RuntimeError as exc:  # shape mismatches
+        raise CheckpointError(f"{path}: weights do not match the model its config builds: {exc}") from exc
+    if result.missing_keys or result.unexpected_keys:
+        raise CheckpointError(
+            f"{path}: weights do not match the model its config builds "
+            f"(missing {result.missing_keys[:5]}, unexpected {result.unexpected_keys[:5]})"
+        )
+    model.to(device).eval()
+    return LoadedCheckpoint(model, config, dict(payload.get("extra", {})), str(payload["package_version"]))

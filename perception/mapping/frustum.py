@@ -1,0 +1,84 @@
+"""Which voxels a frame observed, from its predicted depth (the learned mapper's ``observed``).
+
+A voxel counts as observed by a frame when its centre projects inside the image with z > 0 and lies
+no farther along its ray than the predicted surface at that pixel plus ``margin`` (seen as free
+space up to the surface, and the surface itself). Only the voxels of the grid inside the bounding
+box of the frustum (capped at the largest predicted range) are tested, so the cost follows the
+frustum, not the scene.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from gpocc_env.core.camera import CameraIntrinsics
+from gpocc_env.core.grid import VoxelGridSpec
+
+
+def _frustum_box(
+    grid: VoxelGridSpec, intrinsics: CameraIntrinsics, cam_to_world: np.ndarray, far: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Voxel index range ``[lo, hi)`` of ``grid`` covering the frustum up to range ``far``."""
+    us = np.linspace(0.0, intrinsics.width, 9)
+    vs = np.linspace(0.0, intrinsics.height, 9)
+    uu, vv = np.meshgrid(us, vs)
+    rays = np.stack(
+        [(uu - intrinsics.cx) / intrinsics.fx, (vv - intrinsics.cy) / intrinsics.fy, np.ones_like(uu)], -1
+    )
+    rays = rays.reshape(-1, 3) / np.linalg.norm(rays.reshape(-1, 3), axis=-1, keepdims=True)
+    pts = np.concatenate([np.zeros((1, 3)), far * rays]) @ cam_to_world[:3, :3].T + cam_to_world[:3, 3]
+    g = grid.world_to_grid(pts)
+    lo = np.floor(g.min(0)).astype(np.int64) - 2  # the 9 x 9 samples under-cover the spherical cap a little
+    hi = np.ceil(g.max(0)).astype(np.int64) + 2
+    return np.clip(lo, 0, grid.shape), np.clip(hi, 0, grid.shape)
+
+
+def frustum_observed_indices(
+    grid: VoxelGridSpec,
+    intrinsics: CameraIntrinsics,  # full-resolution intrinsics of the frame
+    cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
+    range_map: np.ndarray,  # [h, w] range along the ray, metres, at 1 / (W / w) of the image resolution
+    margin: float,
+) -> np.ndarray:  # -> [M] int64 flat (C-order) indices into grid
+    """Flat indices of the voxels of ``grid`` that the frame observed (see the module docstring)."""
+    h, w = range_map.shape
+    far = float(range_map.max()) + margin
+    lo, hi = _frustum_box(grid, intrinsics, cam_to_world, far)
+    if np.any(hi <= lo):
+        return np.zeros(0, dtype=np.int64)
+    sub = grid.crop(lo, hi)
+    centres = sub.centers().reshape(-1, 3)
+    R, t = cam_to_world[:3, :3], cam_to_world[:3, 3]
+    p = (centres - t) @ R  # world -> camera: R^T (x - t)
+    z = p[:, 2]
+    front = z > 1e-6
+    u = np.where(front, intrinsics.fx * p[:, 0] / np.where(front, z, 1.0) + intrinsics.cx, -1.0)
+    v = np.where(front, intrinsics.fy * p[:, 1] / np.where(front, z, 1.0) + intrinsics.cy, -1.0)
+    inside = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+    uq = np.clip((u * w / intrinsics.width).astype(np.int64), 0, w - 1)
+    vq = np.clip((v * h / intrinsics.height).astype(np.int64), 0, h - 1)
+    seen = inside & (np.linalg.norm(p, axis=-1) <= range_map[vq, uq] + margin)
+    local = np.stack(np.unravel_index(np.nonzero(seen)[0], sub.shape), -1) + lo
+    return np.ravel_multi_index(local.T, grid.shape).astype(np.int64)
+
+
+def frustum_observed_reference(
+    grid: VoxelGridSpec,
+    intrinsics: CameraIntrinsics,
+    cam_to_world: np.ndarray,
+    range_map: np.ndarray,
+    margin: float,
+) -> np.ndarray:  # -> [X, Y, Z] bool
+    """Every voxel of the grid tested, no bounding box (slow; tests only)."""
+    h, w = range_map.shape
+    centres = grid.centers().reshape(-1, 3)
+    p = (centres - cam_to_world[:3, 3]) @ cam_to_world[:3, :3]
+    out = np.zeros(len(centres), dtype=bool)
+    for i, (x, y, z) in enumerate(p):
+        if z <= 1e-6:
+            continue
+        u, v = intrinsics.fx * x / z + intrinsics.cx, intrinsics.fy * y / z + intrinsics.cy
+        if 0 <= u < intrinsics.width and 0 <= v < intrinsics.height:
+            r = range_map[int(v * h / intrinsics.height), int(u * w / intrinsics.width)]
+            out[i] = np.sqrt(x * x + y * y + z * z) <= r + margin
+    return out.reshape(grid.shape)

@@ -1,0 +1,226 @@
+"""The learned streaming mapper: GPOcc / GPOcc++ + the incremental Gaussian memory, behind the env's protocol.
+
+Per env step (``update(frames)``), the frames of the rig's cameras form one multi-view batch and
+successive steps are streamed through the model's key/value cache (temporal fusion, sec:ccmif).
+The model returns pruned Gaussians in the world frame; each frame's set is fused into the
+:class:`~perception.memory.GaussianMemory` (sec:online). ``occupancy(region)`` splats the memory on
+the region (sec:gs2occ).
+
+``observed(region)``: a voxel is observed when some frame saw it - its centre projects into the
+image with z > 0 and lies no farther along the ray than the predicted surface + ``observed_margin``
+(:mod:`perception.mapping.frustum`, accumulated on the scene grid) - or when it holds the mean of
+a memory Gaussian. On a region other than the scene grid, the frustum evidence is looked up at the
+scene-grid voxel containing each region voxel's centre (False outside the scene grid).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.mappers.protocol import Frame
+from perception.mapping.frustum import frustum_observed_indices
+from perception.memory import GaussianMemory, MemoryConfig
+from perception.models.gpocc import GPOccModel
+
+logger = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class GPOccMapperConfig:
+    """Attributes:
+    memory: Settings of the Gaussian memory (merge radius 0.02 m, 3 neighbours, gamma 0.1).
+    image_size: ``(height, width)`` the frames are resized to before the model (intrinsics scaled
+        alike), or None to use them as they come (each side must then suit the model: a
+        multiple of 4 * fusion_pool).
+    observed_margin: Metres behind the predicted surface still counted as observed.
+    """
+
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    image_size: tuple[int, int] | None = None
+    observed_margin: float = 0.08
+
+    def __post_init__(self) -> None:
+        if self.image_size is not None:
+            size = tuple(int(s) for s in self.image_size)
+            if len(size) != 2 or min(size) <= 0 or size[0] % 8 or size[1] % 8:
+                raise ValueError(
+                    f"GPOccMapperConfig.image_size must be (H, W), multiples of 8, got {self.image_size}"
+                )
+            object.__setattr__(self, "image_size", size)
+        if self.observed_margin < 0:
+            raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
+        """Build from a mapping; unknown keys are errors."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(
+                f"GPOccMapperConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}"
+            )
+        kwargs = dict(d)
+        if isinstance(kwargs.get("memory"), dict):
+            kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])
+        return cls(**kwargs)
+
+
+class GPOccMapper:
+    """Implements :class:`gpocc_env.mappers.protocol.Mapper` with a GPOcc / GPOcc++ model.
+
+    Args:
+        model: The model (put in eval mode; its stream is reset on :meth:`reset`).
+        config: Mapper settings.
+        device: Where the model and the memory run.
+    """
+
+    needs_labels: bool = False  # the env need not render label images for this mapper
+
+    def __init__(
+        self, model: GPOccModel, config: GPOccMapperConfig | None = None, device: str | torch.device = "cpu"
+    ) -> None:
+        self.config = config or GPOccMapperConfig()
+        self.device = torch.device(device)
+        self.model = model.to(self.device).eval()
+        self.memory = GaussianMemory(self.config.memory, device=self.device)
+        self._grid: VoxelGridSpec | None = None
+        self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
+        self.steps = 0
+
+    @classmethod
+    def from_checkpoint(
+        cls,
+        path: str | Path,
+        device: str | torch.device = "cpu",
+        config: GPOccMapperConfig | None = None,
+        **kwargs: Any,
+    ) -> GPOccMapper:
+        """A mapper running the model saved at ``path`` (:func:`perception.checkpoints.save_checkpoint`).
+
+        Args:
+            path: Checkpoint file.
+            device: "cpu" or a CUDA device.
+            config: Mapper settings; or give its fields as keyword arguments (``image_size=(128, 128)``).
+        """
+        from perception.checkpoints import load_checkpoint  # checkpoints imports the model package
+
+        if config is not None and kwargs:
+            raise ValueError(
+                "GPOccMapper.from_checkpoint: pass either config or its fields as keywords, not both"
+            )
+        loaded = load_checkpoint(path, device=device)
+        return cls(loaded.model, config or GPOccMapperConfig.from_dict(kwargs), device)
+
+    # --- protocol -----------------------------------------------------------------------------------
+    def reset(self, scene_grid: VoxelGridSpec) -> None:
+        """Start an episode on ``scene_grid``: empty memory, empty cache, nothing observed."""
+        self._grid = scene_grid
+        self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
+        self.memory.reset()
+        self.model.reset_stream()
+        self.steps = 0
+
+    def update(self, frames: Sequence[Frame]) -> None:
+        """Run one streaming step on the rig's frames and fuse the Gaussians of each into the memory."""
+        grid = self._require_grid("update")
+        if len(frames) == 0:
+            raise ValueError("GPOccMapper.update: no frames")
+        frames = sorted(frames, key=lambda f: f.camera_index)  # a stable view order for the cache
+        images, intrinsics, poses, depth, intr_objs = self._batch(frames)
+        sensor = self.model.config.prior == "sensor_depth"
+        with torch.inference_mode():
+            out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
+        for v, frame in enumerate(frames):
+            self.memory.update(out.gaussians_world[0][v])
+            idx = frustum_observed_indices(
+                grid,
+                intr_objs[v],
+                np.asarray(frame.cam_to_world, dtype=np.float64),
+                out.depth[0, v].float().cpu().numpy(),
+                self.config.observed_margin,
+            )
+            self._observed[idx] = True
+        self.steps += 1
+
+    def occupancy(self, region: VoxelGridSpec | None = None) -> np.ndarray:
+        """``[X, Y, Z, 12]`` float32 probabilities of the memory splatted on ``region`` (default: scene grid)."""
+        grid = region or self._require_grid("occupancy")
+        probs = self.memory.occupancy(grid, self.model.config.splat)
+        return probs.float().cpu().numpy()
+
+    def observed(self, region: VoxelGridSpec | None = None) -> np.ndarray:
+        """``[X, Y, Z]`` bool evidence (see the module docstring)."""
+        scene = self._require_grid("observed")
+        grid = region or scene
+        if grid == scene:
+            out = self._observed.reshape(scene.shape).copy()
+        else:
+            idx, inside = scene.world_to_index(grid.centers().reshape(-1, 3))
+            flat = np.zeros(grid.num_voxels, dtype=bool)
+            flat[inside] = self._observed[np.ravel_multi_index(idx[inside].T, scene.shape)]
+            out = flat.reshape(grid.shape)
+        means = self.memory.gaussians.means.detach().cpu().numpy().astype(np.float64)
+        if len(means):
+            idx, inside = grid.world_to_index(means)
+            out[tuple(idx[inside].T)] = True
+        return out
+
+    def close(self) -> None:
+        """Drop the cache and the memory; :meth:`reset` starts again."""
+        self.model.reset_stream()
+        self.memory.reset()
+        self._grid = None
+        self._observed = np.zeros(0, dtype=bool)
+
+    # --- internals ------------------------------------------------------------------------------------
+    def _require_grid(self, what: str) -> VoxelGridSpec:
+        if self._grid is None:
+            raise RuntimeError(f"GPOccMapper.{what}: call reset(scene_grid) first")
+        return self._grid
+
+    def _batch(self, frames: Sequence[Frame]):
+        """Frames -> model tensors ``[1, V, ...]`` (resized when ``image_size`` is set) and intrinsics objects."""
+        size = self.config.image_size
+        images, Ks, poses, depths, intrs = [], [], [], [], []
+        for f in frames:
+            rgb = np.asarray(f.rgb)
+            if rgb.ndim != 3 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8:
+                raise ValueError(
+                    f"GPOccMapper: Frame.rgb must be [H, W, 3] uint8, got {rgb.shape} {rgb.dtype}"
+                )
+            img = torch.from_numpy(rgb).permute(2, 0, 1).float().div(255.0)
+            dep = torch.from_numpy(np.asarray(f.depth, dtype=np.float32))
+            intr = f.intrinsics
+            if size is not None and (intr.height, intr.width) != size:
+                img = F.interpolate(
+                    img[None], size=size, mode="bilinear", align_corners=False, antialias=True
+                )[0]
+                dep = F.interpolate(dep[None, None], size=size, mode="nearest")[0, 0]
+                intr = type(intr)(
+                    intr.fx * size[1] / intr.width,
+                    intr.fy * size[0] / intr.height,
+                    intr.cx * size[1] / intr.width,
+                    intr.cy * size[0] / intr.height,
+                    size[1],
+                    size[0],
+                )
+            images.append(img)
+            depths.append(dep)
+            Ks.append(torch.tensor(intr.matrix, dtype=torch.float32))
+            poses.append(torch.tensor(np.asarray(f.cam_to_world), dtype=torch.float32))
+            intrs.append(intr)
+        shapes = {tuple(i.shape) for i in images}
+        if len(shapes) != 1:
+            raise ValueError(f"GPOccMapper: the rig's frames differ in size {sorted(shapes)}; set image_size")
+        stack = lambda xs: torch.stack(xs)[None].to(self.device)  # noqa: E731
+        return stack(images), stack(Ks), stack(poses), stack(depths), intrs

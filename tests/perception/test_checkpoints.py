@@ -1,0 +1,82 @@
+from __future__ import annotations
+
+import pytest
+import torch
+
+from perception.checkpoints import (
+    CHECKPOINT_FORMAT,
+    CheckpointError,
+    load_checkpoint,
+    read_checkpoint,
+    save_checkpoint,
+)
+from perception.models import GPOccModel, preset
+
+SMALL = {"feature_dim": 16, "backbone_widths": (8, 16, 16, 16), "head_hidden": 16, "fusion_heads": 2}
+
+
+def _inputs():
+    gen = torch.Generator().manual_seed(0)
+    K = torch.tensor([[16.0, 0, 16], [0, 16.0, 16], [0, 0, 1]]).expand(1, 2, 3, 3)
+    return torch.rand(1, 2, 3, 32, 32, generator=gen), K, torch.eye(4).expand(1, 2, 4, 4)
+
+
+def test_round_trip_restores_config_weights_and_outputs(tmp_path):
+    torch.manual_seed(0)
+    model = GPOccModel(preset("gpocc_pp", cache_window=4, **SMALL)).eval()
+    path = save_checkpoint(tmp_path / "sub" / "model.pt", model, extra={"step": 12, "miou": 0.25})
+    loaded = load_checkpoint(path)
+    assert loaded.config == model.config and loaded.extra == {"step": 12, "miou": 0.25}
+    assert not loaded.model.training
+    with torch.no_grad():
+        a, b = model(*_inputs()), loaded.model(*_inputs())
+    torch.testing.assert_close(a.gaussians_world[0][1].means, b.gaussians_world[0][1].means, rtol=0, atol=0)
+    assert not (tmp_path / "sub" / "model.pt.tmp").exists()
+
+
+def test_a_foreign_pickle_is_refused_without_running_it(tmp_path):
+    class Evil:
+        def __reduce__(self):
+            return (print, ("pwned",))
+
+    path = tmp_path / "evil.pt"
+    torch.save({"format": CHECKPOINT_FORMAT, "obj": Evil()}, path)
+    with pytest.raises(CheckpointError, match="weights_only"):
+        read_checkpoint(path)
+    (tmp_path / "text.pt").write_text("not a checkpoint")
+    with pytest.raises(CheckpointError, match="not a GPOcc checkpoint"):
+        load_checkpoint(tmp_path / "text.pt")
+    torch.save({"state_dict": {}}, tmp_path / "plain.pt")
+    with pytest.raises(CheckpointError, match="no 'format'"):
+        load_checkpoint(tmp_path / "plain.pt")
+    with pytest.raises(FileNotFoundError):
+        load_checkpoint(tmp_path / "missing.pt")
+
+
+def _resave(path, tmp_path, **changes):
+    payload = read_checkpoint(path)
+    payload.update(changes)
+    out = tmp_path / "changed.pt"
+    torch.save(payload, out)
+    return out
+
+
+def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
+    model = GPOccModel(preset("gpocc", **SMALL))
+    path = save_checkpoint(tmp_path / "m.pt", model)
+    with pytest.raises(CheckpointError, match="format version 99"):
+        load_checkpoint(_resave(path, tmp_path, format_version=99))
+    cfg = {**read_checkpoint(path)["config"], "new_switch": True}
+    with pytest.raises(CheckpointError, match="new_switch"):
+        load_checkpoint(_resave(path, tmp_path, config=cfg))
+    state = dict(read_checkpoint(path)["state_dict"])
+    state.pop(next(iter(state)))
+    with pytest.raises(CheckpointError, match="missing"):
+        load_checkpoint(_resave(path, tmp_path, state_dict=state))
+    payload = read_checkpoint(path)
+    del payload["config"]
+    torch.save(payload, tmp_path / "noconfig.pt")
+    with pytest.raises(CheckpointError, match="required keys"):
+        load_checkpoint(tmp_path / "noconfig.pt")
+    with pytest.raises(ValueError, match="differs"):
+        save_checkpoint(tmp_path / "x.pt", model, preset("gpocc_pp"))
