@@ -77,3 +77,15 @@ class Mapper(Protocol):
 def labels_from_probs(probs: np.ndarray) -> np.ndarray:  # probs: [..., 12]
     """Argmax class ids (uint8) of a ``[..., 12]`` probability array."""
     return np.argmax(probs, axis=-1).astype(np.uint8)
+
+
+def occupancy_labels(mapper: Mapper, region: VoxelGridSpec | None = None) -> np.ndarray:
+    """``[X, Y, Z]`` uint8 class ids of ``mapper`` on ``region``.
+
+    Uses the mapper's optional ``labels(region)`` method when it has one (the oracle's is a view of its
+    state, no ``[X, Y, Z, 12]`` array is built), else the argmax of :meth:`Mapper.occupancy`.
+    """
+    fast = getattr(mapper, "labels", None)
+    if callable(fast):
+        return fast(region)
+    return labels_from_probs(mapper.occupancy(region))

@@ -1,0 +1,205 @@
+"""The README's main job: one exploration episode on a bundled scene, with pictures.
+
+``python -m gpocc_env.cli.demo`` (or ``bash scripts/demo.sh``) walks a scripted agent (forward until
+blocked, then turn towards open space; the learned agents come with the agents package)
+through ``GPOcc/Explore-v0`` with the oracle mapper, shows a progress bar, prints the coverage and
+the mapper's IoU / mIoU against the ground truth, and writes to ``--out`` (``outputs/demo``):
+
+- ``episode.gif``: the composite view (camera | mapper's semantic map | ground truth) per step;
+- ``coverage.png``: explored floor ratio and area, and IoU, over the steps;
+- ``summary.json``: the final figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+
+class ForwardUntilBlocked:
+    """Scripted walk: forward; when blocked, turn 2-5 steps towards the deeper half of the depth image.
+
+    Every ``wander_every`` steps it also turns a random 1-3 steps, so that it leaves rooms it would
+    otherwise circle in.
+    """
+
+    def __init__(
+        self,
+        rng: np.random.Generator,
+        forward: int = 0,
+        left: int = 1,
+        right: int = 2,
+        wander_every: int = 30,
+    ) -> None:
+        self.rng, self.forward, self.left, self.right = rng, forward, left, right
+        self.wander_every = wander_every
+        self.turns_left = 0
+        self.turn = left
+        self.steps = 0
+
+    def act(self, collided: bool, depth: np.ndarray | None = None) -> int:  # depth: [H, W, 1] metres
+        self.steps += 1
+        if self.turns_left == 0 and collided:
+            self.turns_left = int(self.rng.integers(2, 6))
+            if depth is not None:
+                w = depth.shape[1]
+                self.turn = self.left if depth[:, : w // 2].mean() > depth[:, w // 2 :].mean() else self.right
+            else:
+                self.turn = self.left if self.rng.random() < 0.5 else self.right
+        elif self.turns_left == 0 and self.steps % self.wander_every == 0:
+            self.turns_left = int(self.rng.integers(1, 4))
+            self.turn = self.left if self.rng.random() < 0.5 else self.right
+        if self.turns_left > 0:
+            self.turns_left -= 1
+            return self.turn
+        return self.forward
+
+
+def default_scene() -> str:
+    """The first bundled scene (``apartment`` when present), else a validation-split scene."""
+    from gpocc_env.scenes.bundled import list_bundled_scenes
+
+    names = list_bundled_scenes()
+    if "apartment" in names:
+        return "apartment"
+    return names[0] if names else "val:0"
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m gpocc_env.cli.demo", description=__doc__.split("\n\n")[0])
+    p.add_argument(
+        "--scene", default=None, help="bundled name, scene file or 'split:index' (default: a bundled scene)"
+    )
+    p.add_argument("--steps", type=int, default=250, help="episode length (default 250)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--mapper", default="oracle", help="'oracle' (default) or 'none'")
+    p.add_argument("--size", type=int, default=128, help="camera image side, pixels (default 128)")
+    p.add_argument("--cameras", type=int, default=1, help="cameras in the rig (4 = the paper's multi-view)")
+    p.add_argument(
+        "--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)"
+    )
+    p.add_argument("--gif-every", type=int, default=2, help="keep every n-th frame in the GIF (0: no GIF)")
+    p.add_argument("--metrics-every", type=int, default=10, help="compute IoU / mIoU every n steps")
+    args = p.parse_args(argv)
+    if args.steps <= 0:
+        p.error("--steps must be positive")
+    return args
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    import gpocc_env  # noqa: F401  (registers the ids)
+
+    scene = args.scene or default_scene()
+    mapper = None if args.mapper.lower() == "none" else args.mapper
+    env = gym.make(
+        "GPOcc/Explore-v0",
+        render_mode="rgb_array",
+        max_episode_steps=args.steps,
+        scene=scene,
+        mapper=mapper,
+        camera={"width": args.size, "height": args.size, "num_cameras": args.cameras},
+    )
+    base = env.unwrapped
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=args.seed)
+    walker = ForwardUntilBlocked(np.random.default_rng(args.seed))
+    frames = [env.render()] if args.gif_every else []
+    history = {
+        "step": [0],
+        "explored_ratio": [info["explored_ratio"]],
+        "explored_m2": [info["explored_area_m2"]],
+    }
+    iou_hist: dict[str, list[float]] = {"step": [], "iou": [], "miou": []}
+    collided = False
+    bar = tqdm(range(1, args.steps + 1), desc=f"exploring {scene}", unit="step")
+    for step in bar:
+        obs, _, terminated, truncated, info = env.step(walker.act(collided, obs.get("depth")))
+        collided = info["collided"]
+        history["step"].append(step)
+        history["explored_ratio"].append(info["explored_ratio"])
+        history["explored_m2"].append(info["explored_area_m2"])
+        if mapper is not None and (step % args.metrics_every == 0 or step == args.steps):
+            m = base.metrics()
+            iou_hist["step"].append(step)
+            iou_hist["iou"].append(m["iou"])
+            iou_hist["miou"].append(m["miou"])
+        if args.gif_every and step % args.gif_every == 0:
+            frames.append(env.render())
+        bar.set_postfix(explored=f"{info['explored_ratio']:.0%}", collisions=info["collisions"])
+        if terminated or truncated:
+            break
+    elapsed = time.perf_counter() - t0
+    summary = {
+        "scene": info["scene"],
+        "steps": history["step"][-1],
+        "explored_area_m2": round(info["explored_area_m2"], 3),
+        "explored_ratio": round(info["explored_ratio"], 4),
+        "observed_volume_m3": round(info["observed_volume_m3"], 3),
+        "collisions": info["collisions"],
+        "seconds": round(elapsed, 2),
+    }
+    if mapper is not None:
+        m = base.metrics()
+        summary.update({k: round(float(v), 4) for k, v in m.items()})
+    env.close()
+
+    args.out.mkdir(parents=True, exist_ok=True)
+    print(
+        f"scene {summary['scene']}: {summary['steps']} steps in {elapsed:.1f} s, explored "
+        f"{summary['explored_area_m2']:.2f} m^2 ({summary['explored_ratio']:.1%} of the floor), observed volume "
+        f"{summary['observed_volume_m3']:.2f} m^3, {summary['collisions']} collisions"
+    )
+    if mapper is not None:
+        print(
+            f"mapper {mapper}: IoU {summary['iou']:.1%}, mIoU {summary['miou']:.1%} on the observed voxels; "
+            f"IoU {summary['scene_iou']:.1%} on the whole scene"
+        )
+    (args.out / "summary.json").write_text(json.dumps(summary, indent=2))
+    _plot(history, iou_hist, args.out / "coverage.png")
+    print(f"wrote {args.out / 'coverage.png'}, {args.out / 'summary.json'}", end="")
+    if frames:
+        import imageio.v2 as imageio
+
+        imageio.mimsave(args.out / "episode.gif", frames, duration=1000 // 10 * args.gif_every, loop=0)
+        print(f", {args.out / 'episode.gif'}", end="")
+    print()
+    return 0
+
+
+def _plot(history: dict[str, list[float]], iou: dict[str, list[float]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(1, 2, figsize=(10, 3.6))
+    ax[0].plot(history["step"], history["explored_ratio"], color="tab:green")
+    ax[0].set(xlabel="step", ylabel="explored floor ratio", ylim=(0, 1), title="coverage")
+    ratio, area = history["explored_ratio"][-1], history["explored_m2"][-1]
+    if ratio > 0:  # a second scale in m^2, aligned with the ratio axis (ratio 1 = the whole floor)
+        twin = ax[0].twinx()
+        twin.set_ylim(0, area / ratio)
+        twin.set_ylabel("explored floor, m$^2$")
+    if iou["step"]:
+        ax[1].plot(iou["step"], iou["iou"], label="IoU", marker=".")
+        ax[1].plot(iou["step"], iou["miou"], label="mIoU", marker=".")
+        ax[1].legend()
+    ax[1].set(xlabel="step", ylabel="on observed voxels", ylim=(0, 1), title="mapper vs ground truth")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,253 @@
+"""Typed configuration of ``GPOcc/Explore-v0``: cameras, observations, rewards and the whole env.
+
+Every config is a frozen dataclass checked in ``__post_init__``; ``from_dict`` (from
+:class:`~gpocc_env.agent.config.StrictConfig`) rejects unknown keys, naming them and the valid ones.
+``gymnasium.make("GPOcc/Explore-v0", camera={"width": 64, "height": 64})`` goes through it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
+from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
+from gpocc_env.mappers.raycast import RayCastConfig
+from gpocc_env.scenes.scene import SemanticScene
+
+ObservationKey = Literal["rgb", "depth", "pose", "map", "occupancy", "coverage"]
+OBSERVATION_KEYS: tuple[str, ...] = ("rgb", "depth", "pose", "map", "occupancy", "coverage")
+MapChannel = Literal["occupied", "explored", "trajectory", "agent"]
+MAP_CHANNELS: tuple[str, ...] = ("occupied", "explored", "trajectory", "agent")
+CoverageKind = Literal["area", "volume"]
+Split = Literal["train", "val", "test"]
+ImageLayout = Literal["hwc", "chw"]
+
+
+@dataclass(frozen=True)
+class CameraConfig(StrictConfig):
+    """The camera rig on the agent: ``num_cameras`` synchronised pinhole cameras at the agent's camera height.
+
+    Attributes:
+        width: Image width, pixels.
+        height: Image height, pixels.
+        hfov_deg: Horizontal field of view, degrees (Habitat: 90).
+        znear: Near clipping plane, metres.
+        zfar: Far clipping plane, metres; farther surfaces read depth 0 (no hit).
+        num_cameras: Cameras in the rig (4 is the paper's multi-view setting).
+        yaw_offsets_deg: Yaw of each camera relative to the agent's heading, degrees, counter-clockwise;
+            None spreads them evenly (0, 90, 180, 270 for four).
+    """
+
+    width: int = 128
+    height: int = 128
+    hfov_deg: float = 90.0
+    znear: float = 0.05
+    zfar: float = 10.0
+    num_cameras: int = 1
+    yaw_offsets_deg: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("width", "height", "num_cameras"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v > 0):
+                raise ValueError(f"CameraConfig.{name} must be a positive int, got {v!r}")
+        if not 0.0 < self.hfov_deg < 180.0:
+            raise ValueError(f"CameraConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        if not 0.0 < self.znear < self.zfar:
+            raise ValueError(f"CameraConfig: need 0 < znear < zfar, got znear={self.znear}, zfar={self.zfar}")
+        if self.yaw_offsets_deg is not None:
+            offsets = tuple(float(o) for o in self.yaw_offsets_deg)
+            if len(offsets) != self.num_cameras:
+                raise ValueError(
+                    f"CameraConfig.yaw_offsets_deg has {len(offsets)} values for num_cameras={self.num_cameras}"
+                )
+            object.__setattr__(self, "yaw_offsets_deg", offsets)
+
+    @property
+    def yaw_offsets_rad(self) -> tuple[float, ...]:
+        if self.yaw_offsets_deg is None:
+            return tuple(2.0 * math.pi * i / self.num_cameras for i in range(self.num_cameras))
+        return tuple(math.radians(o) for o in self.yaw_offsets_deg)
+
+
+@dataclass(frozen=True)
+class ObservationConfig(StrictConfig):
+    """Which observation keys the env returns and their sizes.
+
+    Attributes:
+        keys: Any of ``rgb, depth, pose, map, occupancy, coverage``. None: ``rgb, depth, pose, coverage``
+            plus ``map`` when the env has a mapper. With several cameras ``rgb`` / ``depth`` become
+            ``rgb_0 .. rgb_{n-1}`` / ``depth_0 ..``.
+        map_size: Side of the egocentric top-down map, cells.
+        map_cell_m: Cell of the map, metres (64 x 0.1 m = a 6.4 m window).
+        map_channels: Channels of the map, any of ``occupied, explored, trajectory, agent``.
+        occupancy_shape: Voxels of the egocentric 3D class-id grid (Occ-ScanNet local grid, 0.08 m voxels).
+        image_layout: Layout of ``rgb``, ``depth`` and ``map``: ``"hwc"`` (channels last, Gymnasium's
+            convention; SB3 transposes every image key itself) or ``"chw"`` (channels first, for own
+            PyTorch policies). One switch for all three because SB3's ``VecTransposeImage`` cannot
+            handle a ``Dict`` that mixes channel-last and channel-first images.
+    """
+
+    keys: tuple[ObservationKey, ...] | None = None
+    map_size: int = 64
+    map_cell_m: float = 0.1
+    map_channels: tuple[MapChannel, ...] = ("occupied", "explored", "trajectory")
+    occupancy_shape: tuple[int, int, int] = LOCAL_GRID_SHAPE
+    image_layout: ImageLayout = "hwc"
+
+    def __post_init__(self) -> None:
+        if self.image_layout not in ("hwc", "chw"):
+            raise ValueError(
+                f"ObservationConfig.image_layout must be 'hwc' or 'chw', got {self.image_layout!r}"
+            )
+        if self.keys is not None:
+            keys = tuple(self.keys)
+            bad = [k for k in keys if k not in OBSERVATION_KEYS]
+            if bad or not keys or len(set(keys)) != len(keys):
+                raise ValueError(
+                    f"ObservationConfig.keys: unknown or repeated key(s) {bad or keys}; valid keys are "
+                    f"{list(OBSERVATION_KEYS)} (non-empty, each once)"
+                )
+            object.__setattr__(self, "keys", keys)
+        channels = tuple(self.map_channels)
+        bad = [c for c in channels if c not in MAP_CHANNELS]
+        if bad or not channels:
+            raise ValueError(
+                f"ObservationConfig.map_channels: unknown {bad}; valid channels are {list(MAP_CHANNELS)}"
+            )
+        object.__setattr__(self, "map_channels", channels)
+        if not (isinstance(self.map_size, int) and self.map_size >= 8):
+            raise ValueError(f"ObservationConfig.map_size must be an int >= 8, got {self.map_size!r}")
+        if not self.map_cell_m > 0:
+            raise ValueError(f"ObservationConfig.map_cell_m must be positive, got {self.map_cell_m}")
+        shape = tuple(int(s) for s in self.occupancy_shape)
+        if len(shape) != 3 or min(shape) <= 0:
+            raise ValueError(
+                f"ObservationConfig.occupancy_shape must be 3 positive ints, got {self.occupancy_shape}"
+            )
+        object.__setattr__(self, "occupancy_shape", shape)
+
+
+@dataclass(frozen=True)
+class RewardConfig(StrictConfig):
+    """Reward terms and their weights; a term with weight 0 is off and not computed.
+
+    ``reward = coverage * d(explored) + occupancy * d(IoU) - collision * [collided] - step``; each
+    weighted term is reported in ``info["reward_terms"]``.
+
+    Attributes:
+        coverage: Weight of the coverage increase (Active Neural SLAM: 0.02 per m^2 of explored floor).
+        coverage_kind: ``"area"`` (explored floor, m^2) or ``"volume"`` (observed volume, m^3).
+        occupancy: Weight of the increase of the mapper's scene-level IoU (whole ground-truth scene grid).
+        collision: Penalty of a step whose motion was blocked.
+        step: Penalty of every step.
+    """
+
+    coverage: float = 0.02
+    coverage_kind: CoverageKind = "area"
+    occupancy: float = 0.0
+    collision: float = 0.0
+    step: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.coverage_kind not in ("area", "volume"):
+            raise ValueError(
+                f"RewardConfig.coverage_kind must be 'area' or 'volume', got {self.coverage_kind!r}"
+            )
+        for name in ("coverage", "occupancy", "collision", "step"):
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v)):
+                raise ValueError(f"RewardConfig.{name} must be a finite number, got {v!r}")
+
+
+@dataclass(frozen=True)
+class ExploreConfig(StrictConfig):
+    """Everything that defines an ``ExploreEnv`` (see its class docstring for the meaning of each part).
+
+    Attributes:
+        scene: A :class:`SemanticScene`, a bundled scene name, a scene file path, ``"split:index"``, or None
+            to draw a procedural scene from ``split`` at every reset.
+        split: Split the scenes are drawn from when ``scene`` is None.
+        scene_pool: Draw only among the first ``scene_pool`` scenes of ``split`` (None: the whole split). A new
+            procedural scene costs seconds to generate and voxelize; up to 16 pooled scenes stay cached, so
+            resets become fast once each has been seen.
+        mapper: ``"oracle"``, ``"gpocc"``, None (no perception) or a mapper object (gpocc_env.mappers).
+        mapper_kwargs: Constructor arguments of the named mapper.
+        agent: The agent's body.
+        motion: The action space and how actions move the agent.
+        camera: The camera rig.
+        observation: Observation keys and sizes.
+        reward: Reward terms and weights.
+        coverage_target: End the episode (``terminated``) once the explored floor ratio reaches this; None: never.
+        info_metrics: Add the mapper's scene-level ``iou`` / ``miou`` (on the observed voxels) to ``info`` every step.
+        voxel_size: Voxel of the scene grid, metres.
+        coverage_cell_m: Cell of the explored-area raster, metres (Active Neural SLAM: 0.05).
+        raycast: How the coverage tracker traces each depth frame.
+        start_clearance_m: Random start poses keep at least this much extra distance from obstacles, metres.
+    """
+
+    scene: SemanticScene | str | None = None
+    split: Split = "train"
+    scene_pool: int | None = None
+    mapper: Any = "oracle"
+    mapper_kwargs: Mapping[str, Any] | None = None
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    motion: MotionConfig = field(default_factory=MotionConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    observation: ObservationConfig = field(default_factory=ObservationConfig)
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    coverage_target: float | None = None
+    info_metrics: bool = False
+    voxel_size: float = VOXEL_SIZE
+    coverage_cell_m: float = 0.05
+    raycast: RayCastConfig = field(default_factory=RayCastConfig)
+    start_clearance_m: float = 0.1
+
+    def __post_init__(self) -> None:
+        if self.split not in ("train", "val", "test"):
+            raise ValueError(f"ExploreConfig.split must be 'train', 'val' or 'test', got {self.split!r}")
+        if self.scene is not None and not isinstance(self.scene, SemanticScene | str):
+            raise TypeError(
+                f"ExploreConfig.scene must be a SemanticScene, a name / path / 'split:index' string or None, "
+                f"got {type(self.scene).__name__}"
+            )
+        if self.scene_pool is not None and not (isinstance(self.scene_pool, int) and self.scene_pool >= 1):
+            raise ValueError(
+                f"ExploreConfig.scene_pool must be a positive int or None, got {self.scene_pool!r}"
+            )
+        if self.coverage_target is not None and not 0.0 < self.coverage_target <= 1.0:
+            raise ValueError(
+                f"ExploreConfig.coverage_target must be in (0, 1] or None, got {self.coverage_target}"
+            )
+        if not self.voxel_size > 0 or not self.coverage_cell_m > 0:
+            raise ValueError("ExploreConfig: voxel_size and coverage_cell_m must be positive")
+        if self.start_clearance_m < 0:
+            raise ValueError(f"ExploreConfig.start_clearance_m must be >= 0, got {self.start_clearance_m}")
+        if isinstance(self.raycast, Mapping):
+            object.__setattr__(self, "raycast", RayCastConfig(**self.raycast))
+        if self.mapper_kwargs is not None and not isinstance(self.mapper_kwargs, Mapping):
+            raise TypeError(
+                f"ExploreConfig.mapper_kwargs must be a mapping or None, got {type(self.mapper_kwargs)}"
+            )
+        if self.mapper is None and self.observation.keys is not None:
+            needs = [k for k in self.observation.keys if k in ("map", "occupancy")]
+            if needs:
+                raise ValueError(
+                    f"ExploreConfig: observation key(s) {needs} need a mapper, but mapper=None; set mapper='oracle'"
+                )
+        if self.mapper is None and (self.reward.occupancy != 0.0 or self.info_metrics):
+            raise ValueError(
+                "ExploreConfig: the occupancy reward and info_metrics need a mapper, but mapper=None"
+            )
+
+    def resolved_keys(self) -> tuple[str, ...]:
+        """The observation keys in use (the default depends on whether there is a mapper)."""
+        if self.observation.keys is not None:
+            return tuple(self.observation.keys)
+        keys = ["rgb", "depth", "pose", "coverage"]
+        if self.mapper is not None:
+            keys.insert(3, "map")
+        return tuple(keys)

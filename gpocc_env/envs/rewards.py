@@ -1,0 +1,78 @@
+"""Reward terms of the exploration env and the scene-level IoU they use.
+
+Each term is weighted by :class:`~gpocc_env.envs.config.RewardConfig`; the reward is their sum and
+every enabled term is reported, weighted, in ``info["reward_terms"]``:
+
+- ``coverage``: increase of the explored floor area (m^2, Active Neural SLAM) or observed volume (m^3).
+- ``occupancy``: increase of the mapper's scene-level IoU (occupied vs empty) against the ground truth
+  on the *whole* scene grid (voxels labelled 255 excluded). Unobserved occupied voxels count as false
+  negatives, so the term rewards both seeing more and predicting better what is seen, and it cannot be
+  raised by looking away. With the oracle mapper it is the share of occupied voxels observed so far.
+- ``collision``: minus the weight on a step whose motion was blocked.
+- ``step``: minus the weight on every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpocc_env.core.classes import EMPTY, IGNORE
+from gpocc_env.envs.config import RewardConfig
+
+
+def binary_iou(
+    pred: np.ndarray,  # [X, Y, Z] uint8 predicted class ids
+    gt: np.ndarray,  # [X, Y, Z] uint8 ground-truth class ids (255 ignored)
+    mask: np.ndarray | None = None,  # [X, Y, Z] bool voxels to score, None = all
+) -> float:
+    """IoU of occupied (class != 0) vs empty over the scored voxels; 0 when both are empty everywhere."""
+    valid = gt != IGNORE
+    if mask is not None:
+        valid &= mask
+    p = (pred != EMPTY) & valid
+    g = (gt != EMPTY) & valid
+    union = int(np.count_nonzero(p | g))
+    return float(np.count_nonzero(p & g)) / union if union else 0.0
+
+
+@dataclass
+class RewardState:
+    """The quantities whose increase is rewarded, at the previous step."""
+
+    coverage: float = 0.0
+    iou: float = 0.0
+
+
+class RewardCalculator:
+    """Turns one step's changes into weighted reward terms."""
+
+    def __init__(self, config: RewardConfig) -> None:
+        self.config = config
+        self.state = RewardState()
+
+    @property
+    def needs_iou(self) -> bool:
+        return self.config.occupancy != 0.0
+
+    def reset(self, coverage: float, iou: float) -> None:
+        self.state = RewardState(coverage, iou)
+
+    def step(self, coverage: float, iou: float | None, collided: bool) -> dict[str, float]:
+        """Weighted terms of one step (only the enabled ones); ``iou`` may be None when not needed."""
+        c = self.config
+        terms: dict[str, float] = {}
+        if c.coverage != 0.0:
+            terms["coverage"] = c.coverage * (coverage - self.state.coverage)
+        if c.occupancy != 0.0:
+            if iou is None:
+                raise ValueError("RewardCalculator.step: the occupancy term is on but no IoU was given")
+            terms["occupancy"] = c.occupancy * (iou - self.state.iou)
+            self.state.iou = iou
+        if c.collision != 0.0:
+            terms["collision"] = -c.collision * float(collided)
+        if c.step != 0.0:
+            terms["step"] = -c.step
+        self.state.coverage = coverage
+        return terms

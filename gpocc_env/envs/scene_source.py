@@ -1,0 +1,119 @@
+"""Where an episode's scene comes from: a fixed scene, a per-reset option, or a draw from a split.
+
+Scenes are built once and kept (a small LRU): drawing index 17 of the train split twice reuses the
+scene object, so its navigation grid, voxel ground truth and renderer geometry are not rebuilt.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.scenes.scene import SemanticScene
+
+logger = logging.getLogger(__name__)
+
+SceneSpec = SemanticScene | str
+
+
+@dataclass(frozen=True)
+class SceneGroundTruth:
+    """A scene's voxel ground truth: the world-aligned scene grid and its class ids ``[X, Y, Z]`` uint8."""
+
+    grid: VoxelGridSpec
+    labels: np.ndarray
+
+
+class SceneSource:
+    """Resolves scene specs and draws split scenes (see the module docstring).
+
+    Args:
+        fixed: The env's fixed scene (``ExploreConfig.scene``), or None to draw from ``split``.
+        split: ``"train"``, ``"val"`` or ``"test"``.
+        pool: Draw among the first ``pool`` scenes of the split only (None: all of it).
+        cache_size: How many resolved scenes to keep (raised to ``pool`` up to 16).
+    """
+
+    def __init__(
+        self, fixed: SceneSpec | None, split: str, pool: int | None = None, cache_size: int = 4
+    ) -> None:
+        self.fixed = fixed
+        self.split = split
+        self.pool = pool
+        self.cache_size = max(cache_size, min(pool or 0, 16))
+        self._cache: OrderedDict[str, SemanticScene] = OrderedDict()
+
+    def get(self, rng: np.random.Generator, option: SceneSpec | None = None) -> SemanticScene:
+        """The scene of the next episode: ``option`` if given, else the fixed scene, else a split draw."""
+        spec = option if option is not None else self.fixed
+        if spec is None:
+            spec = f"{self.split}:{self._draw_index(rng)}"
+        return self.resolve(spec)
+
+    def resolve(self, spec: SceneSpec) -> SemanticScene:
+        if isinstance(spec, SemanticScene):
+            return spec
+        if not isinstance(spec, str):
+            raise TypeError(
+                f"scene must be a SemanticScene or a bundled name / file path / 'split:index' string, "
+                f"got {type(spec).__name__}"
+            )
+        if spec in self._cache:
+            self._cache.move_to_end(spec)
+            return self._cache[spec]
+        try:
+            scene = _resolve_scene(spec)
+        except (FileNotFoundError, KeyError, ValueError) as err:
+            raise ValueError(f"unknown scene {spec!r}: {err}") from err
+        self._cache[spec] = scene
+        while len(self._cache) > self.cache_size:
+            self._cache.popitem(last=False)
+        return scene
+
+    def _draw_index(self, rng: np.random.Generator) -> int:
+        from gpocc_env.scenes import SPLITS
+
+        n = len(SPLITS[self.split])
+        return int(rng.integers(min(n, self.pool) if self.pool else n))
+
+
+def _resolve_scene(spec: str) -> SemanticScene:
+    """``gpocc_env.scenes.resolve_scene`` (bundled name, file path or ``"split:index"``).
+
+    Until the scenes package offers ``resolve_scene``, ``"split:index"`` and file paths still work here.
+    """
+    import gpocc_env.scenes as scenes  # lazy: the generator and loaders are heavy
+
+    resolve = getattr(scenes, "resolve_scene", None)
+    if resolve is not None:
+        return resolve(spec)
+    split, _, index = spec.partition(":")
+    if split in scenes.SPLITS and index.isdigit():
+        return scenes.scene_for_split(split, int(index))
+    return scenes.load_scene(spec)
+
+
+_GT_CACHE: OrderedDict[int, tuple[SemanticScene, float, SceneGroundTruth]] = OrderedDict()
+
+
+def scene_ground_truth(scene: SemanticScene, voxel_size: float) -> SceneGroundTruth:
+    """The voxel ground truth of ``scene`` (``gpocc_env.voxels.voxelize_scene``), cached per scene object."""
+    hit = _GT_CACHE.get(id(scene))
+    if hit is not None and hit[0] is scene and hit[1] == voxel_size:
+        return hit[2]
+    from gpocc_env.voxels import voxelize_scene
+
+    occ = voxelize_scene(scene, voxel_size=voxel_size)
+    gt = SceneGroundTruth(occ.grid, np.asarray(occ.labels, dtype=np.uint8))
+    if gt.labels.shape != gt.grid.shape:
+        raise RuntimeError(
+            f"voxelize_scene returned labels {gt.labels.shape} for a grid of shape {gt.grid.shape}"
+        )
+    _GT_CACHE[id(scene)] = (scene, voxel_size, gt)
+    while len(_GT_CACHE) > 16:
+        _GT_CACHE.popitem(last=False)
+    return gt

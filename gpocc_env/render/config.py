@@ -1,0 +1,104 @@
+"""Configuration of the offscreen renderer (camera model, clipping planes, lighting, GL platform)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any, Literal
+
+from gpocc_env.core.camera import CameraIntrinsics
+
+RenderPlatform = Literal["egl", "osmesa"]
+LightingMode = Literal["baked", "headlight"]
+_PLATFORMS: tuple[str, ...] = ("egl", "osmesa")
+_LIGHTING: tuple[str, ...] = ("baked", "headlight")
+
+
+@dataclass(frozen=True)
+class RenderConfig:
+    """How :class:`~gpocc_env.render.renderer.SceneRenderer` draws a frame.
+
+    Attributes:
+        width: Image width, pixels (ignored when ``intrinsics`` is given).
+        height: Image height, pixels (ignored when ``intrinsics`` is given).
+        hfov_deg: Horizontal field of view, degrees (Habitat's default 90; ignored with ``intrinsics``).
+        znear: Near clipping plane, metres; nothing closer is drawn (its depth reads 0).
+        zfar: Far clipping plane, metres; nothing farther is drawn (its depth reads 0).
+        platform: Headless OpenGL platform. ``PYOPENGL_PLATFORM`` is set from it when unset; when the
+            variable is already set (the user chose, e.g. ``osmesa``) the variable wins, because
+            PyOpenGL binds to it at its first import.
+        ambient: Ambient light intensity (grey), 0..1.
+        light_intensity: Intensity of the directional headlight that moves with the camera
+            (``lighting="headlight"`` only).
+        lighting: ``"baked"`` (default): Lambertian shading by a fixed key light plus ``ambient``,
+            baked into the vertex colours once and drawn with pyrender's unlit ``FLAT`` shader.
+            ``"headlight"``: pyrender's PBR shader with a headlight that moves with the camera;
+            about 5x slower on a software GL (llvmpipe), where its fragment shader dominates.
+        intrinsics: Full pinhole intrinsics; overrides ``hfov_deg``, ``width`` and ``height``.
+        llvmpipe_threads: Rasterizer threads of Mesa's software GL (``LP_NUM_THREADS``, set from
+            this when unset, before the first context of the process). 0 rasterizes in the calling
+            thread: a process forked after llvmpipe started threads deadlocks in its first GL call
+            (the threads do not survive the fork), and env workers in several processes would
+            oversubscribe the cores anyway. Ignored by hardware drivers.
+    """
+
+    width: int = 128
+    height: int = 128
+    hfov_deg: float = 90.0
+    znear: float = 0.05
+    zfar: float = 20.0
+    platform: RenderPlatform = "egl"
+    ambient: float = 0.35
+    light_intensity: float = 3.0
+    lighting: LightingMode = "baked"
+    intrinsics: CameraIntrinsics | None = None
+    llvmpipe_threads: int = 0
+
+    def __post_init__(self) -> None:
+        if self.intrinsics is None:
+            if int(self.width) <= 0 or int(self.height) <= 0:
+                raise ValueError(
+                    f"RenderConfig: width and height must be positive, got {self.width}x{self.height}"
+                )
+            if not 0.0 < self.hfov_deg < 180.0:
+                raise ValueError(f"RenderConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        elif not isinstance(self.intrinsics, CameraIntrinsics):
+            raise TypeError(
+                f"RenderConfig.intrinsics must be a CameraIntrinsics or None, got {type(self.intrinsics).__name__}"
+            )
+        if not 0.0 < self.znear < self.zfar:
+            raise ValueError(f"RenderConfig: need 0 < znear < zfar, got znear={self.znear}, zfar={self.zfar}")
+        if self.platform not in _PLATFORMS:
+            raise ValueError(f"RenderConfig.platform must be one of {_PLATFORMS}, got {self.platform!r}")
+        if int(self.llvmpipe_threads) < 0:
+            raise ValueError(f"RenderConfig.llvmpipe_threads must be >= 0, got {self.llvmpipe_threads}")
+        if self.lighting not in _LIGHTING:
+            raise ValueError(f"RenderConfig.lighting must be one of {_LIGHTING}, got {self.lighting!r}")
+        if not 0.0 <= self.ambient <= 1.0:
+            raise ValueError(f"RenderConfig.ambient must be in [0, 1], got {self.ambient}")
+        if self.light_intensity < 0.0:
+            raise ValueError(f"RenderConfig.light_intensity must be >= 0, got {self.light_intensity}")
+
+    def camera_intrinsics(self) -> CameraIntrinsics:
+        """The camera model: ``intrinsics`` when given, else square pixels from ``hfov_deg`` and the size."""
+        if self.intrinsics is not None:
+            return self.intrinsics
+        return CameraIntrinsics.from_hfov(self.hfov_deg, int(self.width), int(self.height))
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RenderConfig:
+        """Build from a plain dict (a config file); unknown keys are errors.
+
+        ``intrinsics`` may be a dict with ``fx, fy, cx, cy, width, height``.
+        """
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ValueError(
+                f"RenderConfig.from_dict: unknown keys {sorted(unknown)}; allowed: {sorted(names)}"
+            )
+        d = dict(d)
+        intr = d.get("intrinsics")
+        if isinstance(intr, dict):
+            d["intrinsics"] = CameraIntrinsics(**intr)
+        return cls(**d)

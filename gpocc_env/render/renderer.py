@@ -1,0 +1,257 @@
+"""Headless rendering of a :class:`~gpocc_env.scenes.SemanticScene`: RGB, z-depth and class labels.
+
+One camera model (pinhole intrinsics, OpenCV camera-to-world poses) for all three images. The
+scene is merged into a few draw batches (:mod:`gpocc_env.render.merge`), so a colour frame is a
+handful of draw calls and the label frame one call per class.
+
+- RGB: uint8. By default Lambertian shading by a fixed key light (``gl_scene.KEY_LIGHT_DIR``) plus an
+  ambient term, baked into the vertex colours and drawn unlit (``RenderFlags.FLAT``): on a
+  software GL the PBR fragment shader costs ~5x the whole frame. ``RenderConfig.lighting =
+  "headlight"`` uses pyrender's PBR shader with a directional light that moves with the camera.
+- Depth: z-depth in metres along the camera's optical axis, float32, 0 where nothing is hit
+  (pyrender linearises the depth buffer; design.md "Depth images are z-depth"). Exact at pixel
+  centres from the label pass; for ``("rgb", "depth")`` alone, read from the colour pass's
+  multisampled buffer (one sub-sample: at a depth edge a pixel may carry the other side's depth).
+- Labels: class ids, uint8, rendered with pyrender's ``SEG`` flag, which draws every class batch
+  in a flat colour with multisampling off, so pixels never blend across class edges and decode
+  exactly. 0 (empty) where nothing is hit; 255 where a part of unknown class is hit.
+
+The colour and the label pass each have their own GL context and scene (:mod:`gl_scene` says
+why), created lazily on the first render that needs them in the calling process. A renderer inherited
+through ``fork`` is recognised by its process id and rebuilt without touching the parent's
+context; a pickled renderer (``spawn``) carries only its numpy geometry.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import logging
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+
+from gpocc_env.core.camera import CameraIntrinsics, opencv_to_opengl_pose
+from gpocc_env.render.config import RenderConfig
+from gpocc_env.render.gl_context import abandon_offscreen, create_offscreen, release_offscreen
+from gpocc_env.render.gl_scene import build_color_scene, build_label_scene
+from gpocc_env.render.merge import MergedScene, merge_scene
+from gpocc_env.scenes.scene import SemanticScene
+
+logger = logging.getLogger(__name__)
+
+RenderMode = Literal["rgb", "depth", "labels"]
+RENDER_MODES: tuple[str, ...] = ("rgb", "depth", "labels")
+PassKind = Literal["color", "labels"]
+
+
+@dataclass(eq=False)
+class RenderResult:
+    """The images of one camera pose; a mode that was not requested is None.
+
+    Attributes:
+        rgb: ``[H, W, 3]`` uint8, lit colour.
+        depth: ``[H, W]`` float32 z-depth, metres, 0 = no hit.
+        labels: ``[H, W]`` uint8 class ids, 0 = no hit (empty), 255 = surface of unknown class.
+    """
+
+    rgb: np.ndarray | None = None
+    depth: np.ndarray | None = None
+    labels: np.ndarray | None = None
+
+
+@dataclass
+class _Pass:
+    """One GL context with its scene: the colour pass or the label pass."""
+
+    offscreen: Any  # pyrender.OffscreenRenderer
+    scene: Any  # pyrender.Scene
+    camera_node: Any
+    light_node: Any  # headlight, or None
+    seg_node_map: dict[Any, np.ndarray] | None  # label pass only
+    flags: int  # pyrender.RenderFlags of the pass
+
+
+@dataclass
+class _GLState:
+    """The passes created so far, owned by the process that created them."""
+
+    pid: int
+    passes: dict[PassKind, _Pass]
+
+
+class SceneRenderer:
+    """Renders RGB, depth and label images of one scene from OpenCV camera-to-world poses.
+
+    Args:
+        scene: The scene; its geometry is merged once here (no GL work).
+        config: Camera and lighting; the default is 128 x 128, HFOV 90.
+
+    Example:
+        >>> with SceneRenderer(scene) as r:  # doctest: +SKIP
+        ...     out = r.render(pose, modes=("rgb", "depth", "labels"))
+    """
+
+    def __init__(self, scene: SemanticScene, config: RenderConfig | None = None):
+        self.config = config if config is not None else RenderConfig()
+        self.scene_name = scene.name
+        self._intrinsics = self.config.camera_intrinsics()
+        self._merged = merge_scene(scene)
+        self._gl: _GLState | None = None
+
+    # --- public API ---------------------------------------------------------------------------
+    @property
+    def intrinsics(self) -> CameraIntrinsics:
+        """The camera model of every image this renderer returns."""
+        return self._intrinsics
+
+    @property
+    def merged(self) -> MergedScene:
+        """The merged draw batches (numpy), e.g. for a bare-pyrender comparison."""
+        return self._merged
+
+    def render(
+        self,
+        cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
+        modes: Sequence[RenderMode] = ("rgb", "depth"),
+    ) -> RenderResult:
+        """Render the requested images from one pose.
+
+        Args:
+            cam_to_world: ``[4, 4]`` camera-to-world pose, OpenCV camera (x right, y down, z forward).
+            modes: Any non-empty subset of ``"rgb"``, ``"depth"``, ``"labels"``.
+
+        Returns:
+            A :class:`RenderResult` with the requested images filled in.
+
+        Raises:
+            ValueError: Bad pose or unknown mode.
+        """
+        want = _check_modes(modes)
+        gl_pose = opencv_to_opengl_pose(_check_pose(cam_to_world))
+        result = RenderResult()
+        # Depth comes from the single-sampled label pass whenever that pass runs (exact at pixel
+        # centres, consistent with the labels); with rgb + depth alone it comes from the colour
+        # pass, whose 4x multisampled depth is read from one sub-sample (off-centre by < 0.5 px).
+        label_pass = "labels" in want or "rgb" not in want
+        if "rgb" in want:
+            color, depth = self._draw("color", gl_pose)
+            result.rgb = np.ascontiguousarray(color)
+            if "depth" in want and not label_pass:
+                result.depth = np.ascontiguousarray(depth)
+        if label_pass:
+            seg, depth = self._draw("labels", gl_pose)
+            if "labels" in want:
+                result.labels = np.ascontiguousarray(seg[..., 0])
+            if "depth" in want:
+                result.depth = np.ascontiguousarray(depth)
+        return result
+
+    def render_batch(
+        self,
+        poses: Sequence[np.ndarray],  # each [4, 4] OpenCV camera to world
+        modes: Sequence[RenderMode] = ("rgb", "depth"),
+    ) -> list[RenderResult]:
+        """:meth:`render` for several poses, in order (the same GL contexts)."""
+        return [self.render(p, modes) for p in poses]
+
+    def close(self) -> None:
+        """Release the GL contexts (safe to call twice; a later :meth:`render` creates new ones)."""
+        gl, self._gl = self._gl, None
+        if gl is None:
+            return
+        mine = gl.pid == os.getpid()
+        for p in gl.passes.values():
+            (release_offscreen if mine else abandon_offscreen)(p.offscreen)
+
+    def __enter__(self) -> SceneRenderer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        # pyrender's own destructor would eglTerminate the display shared with every other
+        # renderer of the process, and an inherited (forked) context must not be touched at all:
+        # release ours the safe way, abandon a foreign one.
+        with contextlib.suppress(Exception):  # at interpreter shutdown GL or logging may be gone
+            self.close()
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_gl"] = None  # GL objects never cross a process boundary
+        return state
+
+    # --- internals ----------------------------------------------------------------------------
+    def _pass(self, kind: PassKind) -> _Pass:
+        """The ``"color"`` or ``"labels"`` pass of this process, created on first use."""
+        gl = self._gl
+        pid = os.getpid()
+        if gl is not None and gl.pid != pid:  # inherited through fork: never call into the parent's GL
+            logger.debug(
+                "renderer of %r inherited by process %d; creating new contexts", self.scene_name, pid
+            )
+            for p in gl.passes.values():
+                abandon_offscreen(p.offscreen)
+            gl = None
+        if gl is None:
+            gl = self._gl = _GLState(pid, {})
+        if kind not in gl.passes:
+            gl.passes[kind] = self._create_pass(kind)
+        return gl.passes[kind]
+
+    def _create_pass(self, kind: PassKind) -> _Pass:
+        import pyrender
+
+        cfg = self.config
+        offscreen = create_offscreen(
+            self._intrinsics.width, self._intrinsics.height, cfg.platform, cfg.llvmpipe_threads
+        )
+        flags = pyrender.RenderFlags
+        if kind == "color":
+            scene, camera_node, light_node = build_color_scene(self._merged, cfg)
+            rgb_flags = flags.FLAT if cfg.lighting == "baked" else flags.NONE
+            logger.debug(
+                "colour pass for %r: %d triangles in %d batches",
+                self.scene_name,
+                self._merged.num_triangles,
+                len(self._merged.color_batches),
+            )
+            return _Pass(offscreen, scene, camera_node, light_node, None, rgb_flags)
+        scene, camera_node, seg_node_map = build_label_scene(self._merged, cfg)
+        return _Pass(offscreen, scene, camera_node, None, seg_node_map, flags.SEG)
+
+    def _draw(self, kind: PassKind, gl_pose: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        p = self._pass(kind)
+        p.scene.set_pose(p.camera_node, gl_pose)
+        if p.light_node is not None:
+            p.scene.set_pose(p.light_node, gl_pose)
+        return p.offscreen.render(p.scene, flags=p.flags, seg_node_map=p.seg_node_map)
+
+
+def _check_modes(modes: Sequence[RenderMode]) -> set[str]:
+    if isinstance(modes, str):
+        raise ValueError(f"SceneRenderer.render: modes must be a sequence of modes, got the string {modes!r}")
+    want = set(modes)
+    bad = want - set(RENDER_MODES)
+    if bad or not want:
+        raise ValueError(
+            f"SceneRenderer.render: modes must be a non-empty subset of {RENDER_MODES}, got {modes!r}"
+        )
+    return want
+
+
+def _check_pose(cam_to_world: np.ndarray) -> np.ndarray:
+    pose = np.asarray(cam_to_world, dtype=np.float64)
+    if pose.shape != (4, 4) or not np.all(np.isfinite(pose)):
+        raise ValueError(
+            f"SceneRenderer.render: cam_to_world must be a finite 4x4 matrix, got shape {pose.shape}"
+        )
+    rot = pose[:3, :3]
+    if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
+        raise ValueError(
+            "SceneRenderer.render: cam_to_world[:3, :3] must be a rotation (orthonormal, det +1)"
+        )
+    return pose

@@ -1,0 +1,42 @@
+"""The README's demo CLI runs an episode and writes its pictures."""
+
+from __future__ import annotations
+
+import json
+
+from gpocc_env.cli.demo import ForwardUntilBlocked, main
+
+
+def test_demo_writes_outputs(tmp_path, capsys):
+    assert (
+        main(
+            [
+                "--steps",
+                "6",
+                "--size",
+                "64",
+                "--gif-every",
+                "2",
+                "--metrics-every",
+                "3",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+        == 0
+    )
+    out = capsys.readouterr().out
+    assert "explored" in out and "IoU" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] == 6 and 0.0 < summary["explored_ratio"] <= 1.0 and summary["iou"] > 0.5
+    assert (tmp_path / "episode.gif").stat().st_size > 0 and (tmp_path / "coverage.png").stat().st_size > 0
+
+
+def test_walker_turns_towards_open_space():
+    import numpy as np
+
+    walker = ForwardUntilBlocked(np.random.default_rng(0), wander_every=1000)
+    depth = np.ones((8, 8, 1), dtype=np.float32)
+    depth[:, 4:] = 5.0  # open space on the right
+    assert walker.act(False, depth) == 0
+    assert walker.act(True, depth) == 2  # blocked: turn right
