@@ -1,0 +1,63 @@
+"""The bounded mode's per-cell budget: which memory Gaussians to merge, and into which.
+
+Beyond the paper (its stated limitation: the memory grows with every frame). After the paper's
+fusion and insertion, every budget cell (edge ``cell_size``) touched by the frame holds at most
+``cell_budget`` Gaussians: the strongest (top-1 confidence x opacity) are kept and each of the
+others is merged into its nearest kept Gaussian of the same cell (moment matching, see
+:func:`perception.memory.fusion.merge_by_moments`). A merged mean is a convex combination of means
+in the cell, so it stays in the cell: after an update no touched cell is over budget, and the
+memory holds at most ``cell_budget`` Gaussians per occupied cell, i.e. it is proportional to the
+observed (occupied) volume.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor
+
+from perception.memory.cell_hash import CellHash
+
+
+def plan_budget_merges(
+    cells: CellHash,
+    touched_keys: Tensor,  # [T] int64 keys of the budget cells the frame touched
+    means_of: Callable[[Tensor], Tensor],  # [n] slots -> [n, 3] means
+    strength_of: Callable[[Tensor], Tensor],  # [n] slots -> [n] strength (higher is kept)
+    budget: int,
+) -> tuple[Tensor, Tensor]:
+    """Excess Gaussians of over-budget cells and the kept Gaussian each one merges into.
+
+    Returns:
+        ``(absorbed [A], target [A])`` memory slots.
+    """
+    empty = torch.empty(0, dtype=torch.long, device=touched_keys.device)
+    if touched_keys.numel() == 0:
+        return empty, empty
+    cell_index, member = cells.query(torch.unique(touched_keys))
+    counts = torch.bincount(cell_index)
+    over = counts[cell_index] > budget
+    cell_index, member = cell_index[over], member[over]
+    if member.numel() == 0:
+        return empty, empty
+    strength = strength_of(member)
+    order = torch.argsort(-strength, stable=True)
+    order = order[torch.argsort(cell_index[order], stable=True)]  # by cell, strongest first
+    cell_sorted, member_sorted = cell_index[order], member[order]
+    start = torch.ones_like(cell_sorted, dtype=torch.bool)
+    start[1:] = cell_sorted[1:] != cell_sorted[:-1]
+    positions = torch.arange(cell_sorted.numel(), device=cell_sorted.device)
+    rank = positions - torch.cummax(torch.where(start, positions, torch.zeros_like(positions)), 0).values
+    kept = rank < budget
+    # Each over-budget cell has exactly `budget` kept members: a dense [cells, budget] table.
+    _, local_cell = torch.unique(cell_sorted, return_inverse=True)
+    table = torch.empty(int(local_cell.max()) + 1, budget, dtype=torch.long, device=member.device)
+    table[local_cell[kept], rank[kept]] = member_sorted[kept]
+    absorbed = member_sorted[~kept]
+    candidates = table[local_cell[~kept]]  # [A, budget]
+    dist = (means_of(candidates.reshape(-1)).view(-1, budget, 3) - means_of(absorbed).unsqueeze(1)).norm(
+        dim=-1
+    )
+    target = candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
+    return absorbed, target

@@ -1,0 +1,219 @@
+"""The incremental, training-free Gaussian memory of GPOcc (paper sec:online), in the world frame.
+
+Per frame (its Gaussians already transformed to the world frame with the camera pose):
+
+1. Neighbour search: every (memory i, new j) pair with ``|mu_i - mu_j| <= epsilon`` through a
+   spatial hash (:mod:`perception.memory.neighbours`); each memory Gaussian keeps its
+   ``max_neighbours`` nearest new neighbours ``N(i)``.
+2. Fusion: each memory Gaussian with neighbours is updated by the paper's confidence-weighted
+   average (:func:`perception.memory.fusion.fuse_into_memory`).
+3. Insertion: new Gaussians assigned to no memory neighbourhood are inserted. A new Gaussian may
+   be in the neighbourhoods of several memory Gaussians: as in the paper's equation (written per
+   memory Gaussian), it contributes to each of them, and it is not inserted. A new Gaussian within
+   ``epsilon`` of a memory Gaussian but not among that one's ``max_neighbours`` nearest is
+   "not assigned" and is inserted.
+4. Bounded mode only: the per-cell budget (:mod:`perception.memory.budget`).
+
+The cost of an update grows with the frame's Gaussians (and the memory Gaussians near them), not
+with the memory's size: storage grows by doubling, the hashes are updated incrementally, and dead
+slots are compacted only when they outnumber the live ones (amortised).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from gpocc_env.core.grid import VoxelGridSpec
+from perception.gaussians.gaussians import Gaussians
+from perception.memory.budget import plan_budget_merges
+from perception.memory.cell_hash import CellHash
+from perception.memory.config import DEFAULT_MEMORY_CONFIG, MemoryConfig
+from perception.memory.fusion import fuse_into_memory, merge_by_moments
+from perception.memory.neighbours import nearest_k_per_group, radius_pairs, search_cell_keys
+from perception.memory.store import GaussianStore
+from perception.splatting.config import DEFAULT_SPLAT_CONFIG, SplatConfig
+from perception.splatting.splat import gaussians_to_occupancy
+
+logger = logging.getLogger(__name__)
+
+_MIN_COMPACT = 4096  # dead slots tolerated before a compaction is considered
+
+
+@dataclass(frozen=True)
+class UpdateStats:
+    """What one :meth:`GaussianMemory.update` did.
+
+    Attributes:
+        num_new: Gaussians in the frame.
+        num_pairs: (memory, new) neighbour pairs used by the fusion (after the nearest-k limit).
+        num_fused: Memory Gaussians updated by the fusion.
+        num_inserted: New Gaussians inserted.
+        num_budget_merged: Gaussians merged away by the bounded mode's budget.
+        memory_size: Gaussians in the memory after the update.
+        seconds: Wall time of the update.
+    """
+
+    num_new: int
+    num_pairs: int
+    num_fused: int
+    num_inserted: int
+    num_budget_merged: int
+    memory_size: int
+    seconds: float
+
+
+class GaussianMemory:
+    """Global Gaussian memory fused frame by frame (world frame, training-free)."""
+
+    def __init__(
+        self,
+        config: MemoryConfig = DEFAULT_MEMORY_CONFIG,
+        device: torch.device | str = "cpu",
+        dtype: torch.dtype = torch.float32,
+    ) -> None:
+        if not isinstance(config, MemoryConfig):
+            raise TypeError(f"GaussianMemory expects a MemoryConfig, got {type(config).__name__}")
+        self.config = config
+        self.device = torch.device(device)
+        self.dtype = dtype
+        # cells of 2 epsilon: an epsilon ball touches at most 2 per axis (neighbours.py)
+        self._search_cell = 2.0 * config.merge_radius
+        self._store = GaussianStore(self.device, dtype)
+        self._search = CellHash(self.device)
+        self._budget = CellHash(self.device) if config.mode == "bounded" else None
+
+    # --- state -----------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """Forget every Gaussian (a new episode)."""
+        self._store.clear()
+        self._search.clear()
+        if self._budget is not None:
+            self._budget.clear()
+
+    def __len__(self) -> int:
+        return self._store.num_alive
+
+    @property
+    def gaussians(self) -> Gaussians:
+        """All memory Gaussians (world frame), a copy."""
+        return self._store.read(self._store.alive_indices())
+
+    # --- update ------------------------------------------------------------------------------------
+    def update(self, frame_gaussians: Gaussians) -> UpdateStats:
+        """Fuse one frame's Gaussians (world frame) into the memory (sec:online).
+
+        Args:
+            frame_gaussians: The frame's Gaussians, already in the world frame (use
+                ``Gaussians.transform(cam_to_world)``) and pruned; gradients are not tracked.
+
+        Returns:
+            What the update did (:class:`UpdateStats`).
+        """
+        t0 = time.perf_counter()
+        if not isinstance(frame_gaussians, Gaussians):
+            raise TypeError(f"GaussianMemory.update expects Gaussians, got {type(frame_gaussians).__name__}")
+        new = frame_gaussians.validate().detach().to(device=self.device, dtype=self.dtype)
+        cfg = self.config
+        with torch.no_grad():
+            mem_idx, new_idx, dist = radius_pairs(
+                new.means, self._store.means, self._search, cfg.merge_radius, self._search_cell
+            )
+            keep = nearest_k_per_group(mem_idx, dist, cfg.max_neighbours)
+            mem_idx, new_idx = mem_idx[keep], new_idx[keep]
+            fused_slots, target = torch.unique(mem_idx, return_inverse=True)
+            if fused_slots.numel():
+                fused = fuse_into_memory(self._store.read(fused_slots), new[new_idx], target, cfg.gamma)
+                self._store.write(fused_slots, fused)
+                self._rehash(fused_slots, fused.means)
+            assigned = torch.zeros(len(new), dtype=torch.bool, device=self.device)
+            assigned[new_idx] = True
+            inserted = new[~assigned]
+            slots = self._store.append(inserted)
+            self._rehash(slots, inserted.means)
+            merged = 0
+            if self._budget is not None:
+                touched = torch.cat([self._budget.key_of(fused_slots), self._budget.key_of(slots)])
+                merged = self._enforce_budget(touched)
+            self._maybe_compact()
+        stats = UpdateStats(
+            num_new=len(new),
+            num_pairs=int(mem_idx.numel()),
+            num_fused=int(fused_slots.numel()),
+            num_inserted=len(inserted),
+            num_budget_merged=merged,
+            memory_size=len(self),
+            seconds=time.perf_counter() - t0,
+        )
+        logger.debug("memory update: %s", stats)
+        return stats
+
+    def _rehash(self, slots: Tensor, means: Tensor) -> None:
+        """(Re)insert slots whose means are new or moved into the hashes."""
+        self._search.insert(slots, search_cell_keys(means, self._search_cell))
+        if self._budget is not None:
+            self._budget.insert(slots, search_cell_keys(means, self.config.cell_size))
+
+    def _enforce_budget(self, touched_keys: Tensor) -> int:
+        """Bounded mode: merge the weakest Gaussians of over-budget cells (budget.py)."""
+        assert self._budget is not None
+        absorbed, target = plan_budget_merges(
+            self._budget,
+            touched_keys,
+            self._store.means,
+            self._strength,
+            self.config.cell_budget,
+        )
+        if absorbed.numel() == 0:
+            return 0
+        keep_slots, local = torch.unique(target, return_inverse=True)
+        merged = merge_by_moments(self._store.read(keep_slots), self._store.read(absorbed), local)
+        self._store.write(keep_slots, merged)
+        self._store.remove(absorbed)
+        self._search.remove(absorbed)
+        self._budget.remove(absorbed)
+        self._rehash(keep_slots, merged.means)
+        return int(absorbed.numel())
+
+    def _strength(self, slots: Tensor) -> Tensor:  # [n] -> [n]
+        """Which Gaussians a full budget cell keeps: top-1 confidence x opacity (higher is kept)."""
+        g = self._store.read(slots)
+        return g.confidence() * g.opacities
+
+    def _maybe_compact(self) -> None:
+        """Squeeze dead slots once they outnumber live ones (amortised O(1) per removal)."""
+        if self._store.num_dead <= max(_MIN_COMPACT, self._store.num_alive):
+            return
+        self._store.compact()
+        slots = torch.arange(self._store.size, device=self.device)
+        means = self._store.means(slots)
+        self._search.clear()
+        if self._budget is not None:
+            self._budget.clear()
+        self._rehash(slots, means)
+
+    # --- query -------------------------------------------------------------------------------------
+    def crop(self, grid: VoxelGridSpec, config: SplatConfig = DEFAULT_SPLAT_CONFIG) -> Gaussians:
+        """The memory Gaussians that can touch ``grid`` (their cut-off cube overlaps it)."""
+        slots = self._store.alive_indices()
+        g = self._store.read(slots)
+        if len(g) == 0:
+            return g
+        origin = torch.tensor(grid.origin.copy(), dtype=self.dtype, device=self.device)
+        rotation = torch.tensor(grid.rotation.copy(), dtype=self.dtype, device=self.device)
+        u = ((g.means - origin) @ rotation) / grid.voxel_size
+        # the splat's cube radius in voxels, plus one voxel for the mean's position in its voxel
+        margin = (torch.ceil(config.radius_sigmas * g.scales.amax(-1) / grid.voxel_size) + 1).unsqueeze(-1)
+        dims = torch.tensor(grid.shape, dtype=self.dtype, device=self.device)
+        inside = ((u + margin >= 0) & (u - margin < dims)).all(dim=-1)
+        return g[inside]
+
+    def occupancy(self, grid: VoxelGridSpec, config: SplatConfig = DEFAULT_SPLAT_CONFIG) -> Tensor:
+        """``[X, Y, Z, 12]`` occupancy probabilities of the memory on any grid (scene grid or a
+        sub-region); the memory is cropped to the grid's neighbourhood before splatting."""
+        with torch.no_grad():
+            return gaussians_to_occupancy(self.crop(grid, config), grid, config)

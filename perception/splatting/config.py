@@ -1,0 +1,52 @@
+"""Configuration of the Gaussian-to-occupancy splatting (paper sec:gs2occ, GaussianFormer-2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Any
+
+
+@dataclass(frozen=True)
+class SplatConfig:
+    """How Gaussians are aggregated into voxel occupancy.
+
+    Attributes:
+        radius_sigmas: ``m``: each Gaussian touches the voxel cube of radius
+            ``ceil(m * max(scale) / voxel)`` around its mean (GaussianFormer-2 uses 3 to 5). Only
+            contributions beyond that cube are dropped; at ``m = 3`` a dropped one has ``g < e^-4.5``.
+        opacity_geometry: False (default, GaussianFormer-2): geometry ``1 - prod(1 - g_i)`` from the
+            Gaussian kernel alone, opacity only weights the semantic mixture. True: geometry uses
+            ``a_i * g_i``, so a low-opacity Gaussian also occupies less.
+        max_pairs_per_chunk: Upper bound on (Gaussian, voxel) pairs held at once by the sparse path;
+            bounds its memory whatever the number of Gaussians.
+        eps: Numerical floor: ``1 - a g`` is clamped to ``>= eps`` before the log, and the semantic
+            mixture is ``(sum p c + eps / 11) / (sum p + eps)`` so empty voxels get a uniform (not 0/0)
+            distribution and rows always sum to 1.
+    """
+
+    radius_sigmas: float = 3.0
+    opacity_geometry: bool = False
+    max_pairs_per_chunk: int = 4_000_000
+    eps: float = 1e-6
+
+    def __post_init__(self) -> None:
+        if not self.radius_sigmas > 0:
+            raise ValueError(f"SplatConfig.radius_sigmas must be > 0, got {self.radius_sigmas}")
+        if not isinstance(self.opacity_geometry, bool):
+            raise ValueError(f"SplatConfig.opacity_geometry must be a bool, got {self.opacity_geometry!r}")
+        if int(self.max_pairs_per_chunk) < 1:
+            raise ValueError(f"SplatConfig.max_pairs_per_chunk must be >= 1, got {self.max_pairs_per_chunk}")
+        if not 0 < self.eps < 1e-2:
+            raise ValueError(f"SplatConfig.eps must be in (0, 0.01), got {self.eps}")
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> SplatConfig:
+        """Build from a mapping (e.g. a YAML section); unknown keys are an error."""
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"SplatConfig: unknown keys {sorted(unknown)}; known keys are {sorted(known)}")
+        return cls(**d)
+
+
+DEFAULT_SPLAT_CONFIG = SplatConfig()  # immutable (frozen): safe as a default argument

@@ -1,0 +1,94 @@
+"""Shared pieces of Gaussian-to-occupancy: per-Gaussian terms and the final 12-way composition.
+
+GaussianFormer-2's probabilistic superposition (design.md, "Numbers the anchors use"; paper
+sec:gs2occ): for a voxel centre ``x`` and Gaussians ``i``
+
+    g_i(x)   = exp(-1/2 (x - mu_i)^T Sigma_i^-1 (x - mu_i))
+    occ(x)   = 1 - prod_i (1 - alpha_i g_i(x))        alpha_i = 1 (default) or a_i (opacity_geometry)
+    p_i(x)   = a_i sqrt(det Sigma_i^-1) g_i(x)         semantic mixture prior
+    sem_c(x) = sum_i p_i c_ic / sum_i p_i              c_i = softmax of the semantic logits
+    out(x)   = [1 - occ, occ * sem_1 .. occ * sem_11]
+
+Both the sparse and the dense path accumulate three per-voxel sums, ``L = sum log(1 - alpha g)``,
+``W = sum p`` and ``S_c = sum p c_c`` (13 channels), and :func:`compose_probabilities` turns them
+into the 12-way output. The prior ``sqrt(det Sigma^-1) = 1 / (s_x s_y s_z)`` is multiplied by
+``voxel^3`` (a constant that cancels in ``sem``) so ``W`` stays O(1) next to ``eps``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from gpocc_env.core.grid import VoxelGridSpec
+from perception.gaussians.gaussians import NUM_SEMANTIC_CLASSES, Gaussians
+from perception.splatting.config import SplatConfig
+
+NUM_FIELD_CHANNELS: int = 2 + NUM_SEMANTIC_CLASSES  # L, W, S_1..S_11
+NUM_OUTPUT_CLASSES: int = 1 + NUM_SEMANTIC_CLASSES  # empty + 11
+
+
+@dataclass(frozen=True)
+class TorchGrid:
+    """A :class:`VoxelGridSpec` as tensors (grid-to-world rotation, origin) on a device and dtype."""
+
+    origin: Tensor  # [3] world
+    rotation: Tensor  # [3, 3] grid -> world
+    voxel_size: float
+    shape: tuple[int, int, int]
+
+    @staticmethod
+    def from_spec(grid: VoxelGridSpec, device: torch.device, dtype: torch.dtype) -> TorchGrid:
+        return TorchGrid(
+            origin=torch.tensor(grid.origin.copy(), device=device, dtype=dtype),
+            rotation=torch.tensor(grid.rotation.copy(), device=device, dtype=dtype),
+            voxel_size=float(grid.voxel_size),
+            shape=grid.shape,
+        )
+
+    @property
+    def num_voxels(self) -> int:
+        return self.shape[0] * self.shape[1] * self.shape[2]
+
+    def centers(self) -> Tensor:  # -> [X, Y, Z, 3] world
+        axes = [
+            (torch.arange(n, device=self.origin.device, dtype=self.origin.dtype) + 0.5) * self.voxel_size
+            for n in self.shape
+        ]
+        local = torch.stack(torch.meshgrid(*axes, indexing="ij"), dim=-1)
+        return local @ self.rotation.T + self.origin
+
+
+def check_inputs(g: Gaussians, grid: VoxelGridSpec, config: SplatConfig) -> None:
+    """Raise clear errors for inputs the splatting cannot use."""
+    if not isinstance(g, Gaussians):
+        raise TypeError(f"gaussians_to_occupancy expects a Gaussians, got {type(g).__name__}")
+    if not isinstance(grid, VoxelGridSpec):
+        raise TypeError(f"gaussians_to_occupancy expects a VoxelGridSpec grid, got {type(grid).__name__}")
+    if not isinstance(config, SplatConfig):
+        raise TypeError(f"gaussians_to_occupancy expects a SplatConfig, got {type(config).__name__}")
+    g.validate()
+
+
+def mixture_weights(g: Gaussians, voxel_size: float, config: SplatConfig) -> tuple[Tensor, Tensor, Tensor]:
+    """Per-Gaussian constants of the superposition.
+
+    Returns:
+        ``(w [N], alpha [N], c [N, 11])``: the prior scale ``a * voxel^3 / (s_x s_y s_z)``, the
+        geometry factor (1 or the opacity) and the class probabilities.
+    """
+    w = g.opacities * (voxel_size**3) / g.scales.prod(dim=-1)
+    alpha = g.opacities if config.opacity_geometry else torch.ones_like(g.opacities)
+    return w, alpha, g.semantic_probs()
+
+
+def compose_probabilities(fields: Tensor, shape: tuple[int, int, int], eps: float) -> Tensor:
+    """``[V, 13]`` sums (L, W, S) -> ``[X, Y, Z, 12]`` probabilities (class 0 = empty), rows sum to 1."""
+    log_free, weight, sem_sum = fields[:, 0], fields[:, 1], fields[:, 2:]
+    free = torch.exp(log_free)  # prod_i (1 - alpha_i g_i)
+    occ = -torch.expm1(log_free)  # 1 - prod, accurate when occ is small
+    sem = (sem_sum + eps / NUM_SEMANTIC_CLASSES) / (weight + eps).unsqueeze(-1)
+    probs = torch.cat([free.unsqueeze(-1), occ.unsqueeze(-1) * sem], dim=-1)
+    return probs.reshape(*shape, NUM_OUTPUT_CLASSES)
