@@ -1,17 +1,21 @@
-"""Rendering speed: SceneRenderer vs the same merged meshes rendered bare through pyrender.
+"""Rendering speed: SceneRenderer (both backends) vs the same merged meshes rendered bare through pyrender.
 
-Prints frames per second of (a) ``SceneRenderer.render`` RGB + depth, (b) a bare pyrender scene
-holding the same merged meshes (same flags, camera and light) rendered with
-``OffscreenRenderer.render``, their time ratio (target <= 1.5), the labels pass and the depth-only
-pass. Targets (issue 2): ratio <= 1.5 and >= 150 frames/s at 128 x 128 for a furnished room.
+Prints frames per second of ``SceneRenderer.render`` with the ``"direct"`` backend (the default)
+and the ``"pyrender"`` backend for RGB + depth, labels, depth only and RGB + depth + labels; of a
+bare pyrender scene holding the same merged meshes (same flags, camera and light) rendered with
+``OffscreenRenderer.render``; and the time ratio of each backend's RGB + depth to the bare figure
+(target <= 1.5). Targets (issues 2, 3): ratio <= 1.5 and >= 150 frames/s at 128 x 128 for a
+furnished room (RGB + depth, default backend); RGB + depth + labels fast enough for >= 100 env
+steps/s (the render was ~24 ms of a step with pyrender).
 
 Usage:
-    PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_render.py [--frames 300] [--size 128]
+    PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_render.py [--frames 300] [--size 128] [--scene apartment]
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import os
 import time
@@ -24,7 +28,10 @@ import numpy as np
 from gpocc_env.core.camera import opencv_to_opengl_pose, pose_from_yaw_pitch
 from gpocc_env.render import RenderConfig, SceneRenderer
 from gpocc_env.render.gl_scene import build_color_scene
+from gpocc_env.scenes import load_bundled_scene
 from gpocc_env.scenes.scene import SemanticScene
+
+BACKENDS: tuple[str, ...] = ("direct", "pyrender")
 
 
 def furnished_scene() -> SemanticScene:
@@ -115,6 +122,11 @@ def main() -> None:
     parser.add_argument("--size", type=int, default=128, help="image width = height, pixels")
     parser.add_argument("--lighting", choices=["baked", "headlight"], default="baked")
     parser.add_argument(
+        "--scene",
+        default=None,
+        help="bundled scene name (e.g. apartment; textured); default: generated scene 0",
+    )
+    parser.add_argument(
         "--llvmpipe-threads",
         type=int,
         default=0,
@@ -124,17 +136,21 @@ def main() -> None:
 
     import pyrender
 
-    scene = furnished_scene()
+    scene = furnished_scene() if args.scene is None else load_bundled_scene(args.scene)
     config = RenderConfig(
         width=args.size, height=args.size, lighting=args.lighting, llvmpipe_threads=args.llvmpipe_threads
     )
-    renderer = SceneRenderer(scene, config)
     poses = tour_poses(scene, args.frames)
-
-    ours = fps(lambda p: renderer.render(p, ("rgb", "depth")), poses)
-    labels = fps(lambda p: renderer.render(p, ("labels",)), poses)
-    depth_only = fps(lambda p: renderer.render(p, ("depth",)), poses)
-    all_three = fps(lambda p: renderer.render(p, ("rgb", "depth", "labels")), poses)
+    renderers = {b: SceneRenderer(scene, dataclasses.replace(config, backend=b)) for b in BACKENDS}
+    rates: dict[str, dict[str, Rate]] = {}
+    for backend, r in renderers.items():
+        rates[backend] = {
+            "rgb+depth": fps(lambda p, r=r: r.render(p, ("rgb", "depth")), poses),
+            "labels": fps(lambda p, r=r: r.render(p, ("labels",)), poses),
+            "depth": fps(lambda p, r=r: r.render(p, ("depth",)), poses),
+            "rgb+depth+labels": fps(lambda p, r=r: r.render(p, ("rgb", "depth", "labels")), poses),
+        }
+    renderer = renderers["direct"]
 
     # Bare pyrender: the same merged colour meshes, camera and light; no checks, no copies.
     bare_scene, cam_node, light_node = build_color_scene(renderer.merged, config)
@@ -149,13 +165,17 @@ def main() -> None:
         bare.render(bare_scene, flags=flags)
 
     bare_fps = fps(bare_render, poses)
-    # Interleave once more so both numbers see the same machine load (2 shared cores).
-    again = fps(lambda p: renderer.render(p, ("rgb", "depth")), poses)
-    ours = Rate(max(ours.wall, again.wall), max(ours.cpu, again.cpu))
+    # Interleave once more so all numbers see the same machine load (2 shared cores).
+    for backend, r in renderers.items():
+        again = fps(lambda p, r=r: r.render(p, ("rgb", "depth")), poses)
+        first = rates[backend]["rgb+depth"]
+        rates[backend]["rgb+depth"] = Rate(max(first.wall, again.wall), max(first.cpu, again.cpu))
     again = fps(bare_render, poses)
     bare_fps = Rate(max(bare_fps.wall, again.wall), max(bare_fps.cpu, again.cpu))
     gt_ms = ground_truth_ms(scene, renderer, poses[:60])
-    renderer.close()
+    used = {b: r.backend for b, r in renderers.items()}
+    for r in renderers.values():
+        r.close()
 
     print(
         f"scene {scene.name!r}: {renderer.merged.num_triangles} triangles in "
@@ -165,16 +185,24 @@ def main() -> None:
         f"image {args.size}x{args.size}, lighting {args.lighting}, {args.frames} frames, best of 3, "
         f"LP_NUM_THREADS={os.environ.get('LP_NUM_THREADS')}"
     )
-    print(f"(a) SceneRenderer rgb+depth      : {ours}")
     print(f"(b) bare pyrender rgb+depth      : {bare_fps}")
+    for backend, r in rates.items():
+        ours = r["rgb+depth"]
+        note = "" if used[backend] == backend else f" (fell back to {used[backend]!r})"
+        print(f"(a) SceneRenderer backend {backend!r}{note}:")
+        print(f"    rgb+depth                    : {ours}")
+        print(
+            f"    time ratio (a)/(b)           : {bare_fps.wall / ours.wall:8.2f}  "
+            f"(cpu time: {bare_fps.cpu / ours.cpu:.2f}; target <= 1.5)"
+        )
+        print(f"    labels                       : {r['labels']}")
+        print(f"    depth only                   : {r['depth']}")
+        print(f"    rgb+depth+labels             : {r['rgb+depth+labels']}")
+    ours = rates["direct"]["rgb+depth"]
     print(
-        f"    time ratio (a)/(b)           : {bare_fps.wall / ours.wall:8.2f}  "
-        f"(cpu time: {bare_fps.cpu / ours.cpu:.2f}; target <= 1.5)"
+        f"    target >= 150 frames/s rgb+depth, default backend (wall clock): "
+        f"{'met' if ours.wall >= 150 else 'NOT met'}"
     )
-    print(f"    labels pass                  : {labels}")
-    print(f"    depth only                   : {depth_only}")
-    print(f"    rgb+depth+labels             : {all_three}")
-    print(f"    target >= 150 frames/s rgb+depth (wall clock): {'met' if ours.wall >= 150 else 'NOT met'}")
     print(f"ground truth per step (scene grid {gt_ms['grid']}, {gt_ms['voxels']} voxels), best of 3:")
     print(f"    observed_mask (scene grid)   : {gt_ms['observed']:8.2f} ms   (target < 5)")
     print(f"    frustum_mask (60x60x36 local): {gt_ms['frustum']:8.2f} ms")

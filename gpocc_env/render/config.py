@@ -10,6 +10,8 @@ from gpocc_env.core.camera import CameraIntrinsics
 
 RenderPlatform = Literal["egl", "osmesa"]
 LightingMode = Literal["baked", "headlight"]
+RenderBackend = Literal["direct", "pyrender"]
+_BACKENDS: tuple[str, ...] = ("direct", "pyrender")
 _PLATFORMS: tuple[str, ...] = ("egl", "osmesa")
 _LIGHTING: tuple[str, ...] = ("baked", "headlight")
 
@@ -40,6 +42,11 @@ class RenderConfig:
             thread: a process forked after llvmpipe started threads deadlocks in its first GL call
             (the threads do not survive the fork), and env workers in several processes would
             oversubscribe the cores anyway. Ignored by hardware drivers.
+        backend: ``"direct"`` (default): one raw-OpenGL pass draws RGB, depth and labels together
+            (:mod:`gpocc_env.render.direct`; no multisampling), ~4x faster than pyrender's per-frame
+            Python. Falls back to ``"pyrender"`` with a warning when it cannot be created, and is
+            not used with ``lighting="headlight"`` (pyrender's PBR shader). ``"pyrender"``: one
+            pyrender pass for colour (4x multisampled) and one ``SEG`` pass for labels.
     """
 
     width: int = 128
@@ -53,6 +60,7 @@ class RenderConfig:
     lighting: LightingMode = "baked"
     intrinsics: CameraIntrinsics | None = None
     llvmpipe_threads: int = 0
+    backend: RenderBackend = "direct"
 
     def __post_init__(self) -> None:
         if self.intrinsics is None:
@@ -72,6 +80,8 @@ class RenderConfig:
             raise ValueError(f"RenderConfig.platform must be one of {_PLATFORMS}, got {self.platform!r}")
         if int(self.llvmpipe_threads) < 0:
             raise ValueError(f"RenderConfig.llvmpipe_threads must be >= 0, got {self.llvmpipe_threads}")
+        if self.backend not in _BACKENDS:
+            raise ValueError(f"RenderConfig.backend must be one of {_BACKENDS}, got {self.backend!r}")
         if self.lighting not in _LIGHTING:
             raise ValueError(f"RenderConfig.lighting must be one of {_LIGHTING}, got {self.lighting!r}")
         if not 0.0 <= self.ambient <= 1.0:

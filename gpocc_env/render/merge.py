@@ -36,6 +36,8 @@ class ColorBatch:
         colors: ``[3T, 4]`` uint8 RGBA (multiplied with the texture when there is one).
         texcoords: ``[3T, 2]`` float32 UVs, or None for untextured batches.
         texture: ``[h, w, 3|4]`` uint8 image, or None.
+        class_ids: ``[3T]`` uint8 class id of every corner (the direct path's label attachment), or
+            None for batches built without it.
     """
 
     positions: np.ndarray
@@ -43,6 +45,7 @@ class ColorBatch:
     colors: np.ndarray
     texcoords: np.ndarray | None = None
     texture: np.ndarray | None = None
+    class_ids: np.ndarray | None = None
 
     @property
     def num_triangles(self) -> int:
@@ -104,8 +107,9 @@ def _concat_color(parts: list[tuple[np.ndarray, ...]], texture: np.ndarray | Non
     nrm = np.concatenate([p[1] for p in parts])
     col = np.concatenate([p[2] for p in parts])
     uv = np.concatenate([p[3] for p in parts]).astype(np.float32) if texture is not None else None
+    cls = np.concatenate([p[-1] for p in parts]).astype(np.uint8)
     col[:, 3] = 255  # opaque: pyrender would otherwise sort and blend (slow, and not what a scan looks like)
-    return ColorBatch(positions=pos, normals=nrm, colors=col, texcoords=uv, texture=texture)
+    return ColorBatch(positions=pos, normals=nrm, colors=col, texcoords=uv, texture=texture, class_ids=cls)
 
 
 def merge_scene(scene: SemanticScene) -> MergedScene:
@@ -116,6 +120,7 @@ def merge_scene(scene: SemanticScene) -> MergedScene:
         texture image, the label batches one per class present.
     """
     plain: list[tuple[np.ndarray, ...]] = []
+    # Each part: (positions, normals, colours[, uvs], class ids), the class ids always last.
     textured: dict[str, tuple[np.ndarray, list[tuple[np.ndarray, ...]]]] = {}
     by_class: dict[int, list[trimesh.Trimesh]] = {}
     for part in scene.parts:
@@ -124,20 +129,21 @@ def merge_scene(scene: SemanticScene) -> MergedScene:
         pos, nrm = _soup(mesh)
         col = _corner_colors(mesh)
         tex = _texture_of(part)
+        cls = np.full(len(pos), part.class_id, dtype=np.uint8)
         if tex is None:
-            plain.append((pos, nrm, col))
+            plain.append((pos, nrm, col, cls))
             continue
         image, uv = tex
         image = _texture_array(image)
         # Group by content, not object: loaded files often give every part its own copy of an image.
         key = hashlib.sha1(image.tobytes() + str(image.shape).encode()).hexdigest()
-        textured.setdefault(key, (image, []))[1].append((pos, nrm, col, uv))
+        textured.setdefault(key, (image, []))[1].append((pos, nrm, col, uv, cls))
     batches: list[ColorBatch] = []
     if plain:
         batches.append(_concat_color(plain, None))
     for image, group in textured.values():
         # Textures multiply vertex colours in the shader: use white so the image shows as authored.
-        group = [(p, n, np.full_like(c, 255), uv) for p, n, c, uv in group]
+        group = [(p, n, np.full_like(c, 255), uv, k) for p, n, c, uv, k in group]
         batches.append(_concat_color(group, image))
     labels = [_merge_indexed(cid, meshes) for cid, meshes in sorted(by_class.items())]
     logger.debug(

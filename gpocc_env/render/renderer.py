@@ -9,17 +9,23 @@ handful of draw calls and the label frame one call per class.
   software GL the PBR fragment shader costs ~5x the whole frame. ``RenderConfig.lighting =
   "headlight"`` uses pyrender's PBR shader with a directional light that moves with the camera.
 - Depth: z-depth in metres along the camera's optical axis, float32, 0 where nothing is hit
-  (pyrender linearises the depth buffer; design.md "Depth images are z-depth"). Exact at pixel
-  centres from the label pass; for ``("rgb", "depth")`` alone, read from the colour pass's
-  multisampled buffer (one sub-sample: at a depth edge a pixel may carry the other side's depth).
-- Labels: class ids, uint8, rendered with pyrender's ``SEG`` flag, which draws every class batch
-  in a flat colour with multisampling off, so pixels never blend across class edges and decode
-  exactly. 0 (empty) where nothing is hit; 255 where a part of unknown class is hit.
+  (pyrender's linearisation of the depth buffer; design.md "Depth images are z-depth"). Exact at
+  pixel centres from the direct pass and from pyrender's label pass; with the pyrender backend and
+  ``("rgb", "depth")`` alone it is read from the colour pass's multisampled buffer (one
+  sub-sample: at a depth edge a pixel may carry the other side's depth).
+- Labels: class ids, uint8, 0 (empty) where nothing is hit, 255 where a part of unknown class is
+  hit. Never blended across class edges: the direct pass writes a ``flat``-interpolated class id
+  to its own attachment; pyrender's ``SEG`` flag draws every class batch in a flat colour with
+  multisampling off.
 
-The colour and the label pass each have their own GL context and scene (:mod:`gl_scene` says
-why), created lazily on the first render that needs them in the calling process. A renderer inherited
-through ``fork`` is recognised by its process id and rebuilt without touching the parent's
-context; a pickled renderer (``spawn``) carries only its numpy geometry.
+Two backends (``RenderConfig.backend``). ``"direct"`` (default, baked lighting): one raw-OpenGL
+pass (:mod:`gpocc_env.render.direct`) draws all three images at once without multisampling; if it
+cannot be created the renderer logs a warning and uses pyrender. ``"pyrender"`` (also used for
+``lighting="headlight"``): the colour and the label pass each have their own GL context and scene
+(:mod:`gl_scene` says why). Either is created lazily on the first render that needs it in the
+calling process. A renderer inherited through ``fork`` is recognised by its process id and
+rebuilt without touching the parent's context; a pickled renderer (``spawn``) carries only its
+numpy geometry.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ import numpy as np
 
 from gpocc_env.core.camera import CameraIntrinsics, opencv_to_opengl_pose
 from gpocc_env.render.config import RenderConfig
+from gpocc_env.render.direct import DirectPass
 from gpocc_env.render.gl_context import abandon_offscreen, create_offscreen, release_offscreen
 from gpocc_env.render.gl_scene import build_color_scene, build_label_scene
 from gpocc_env.render.merge import MergedScene, merge_scene
@@ -80,6 +87,7 @@ class _GLState:
 
     pid: int
     passes: dict[PassKind, _Pass]
+    direct: DirectPass | None = None
 
 
 class SceneRenderer:
@@ -100,12 +108,19 @@ class SceneRenderer:
         self._intrinsics = self.config.camera_intrinsics()
         self._merged = merge_scene(scene)
         self._gl: _GLState | None = None
+        # Set when the direct path could not be created: every later frame uses pyrender.
+        self._direct_failed = False
 
     # --- public API ---------------------------------------------------------------------------
     @property
     def intrinsics(self) -> CameraIntrinsics:
         """The camera model of every image this renderer returns."""
         return self._intrinsics
+
+    @property
+    def backend(self) -> str:
+        """The backend frames are drawn with now: ``"direct"`` or ``"pyrender"`` (after a fallback)."""
+        return "direct" if self._wants_direct() else "pyrender"
 
     @property
     def merged(self) -> MergedScene:
@@ -131,6 +146,10 @@ class SceneRenderer:
         """
         want = _check_modes(modes)
         gl_pose = opencv_to_opengl_pose(_check_pose(cam_to_world))
+        direct = self._direct_pass() if self._wants_direct() else None
+        if direct is not None:
+            rgb, depth, labels = direct.draw(gl_pose, "rgb" in want, "depth" in want, "labels" in want)
+            return RenderResult(rgb=rgb, depth=depth, labels=labels)
         result = RenderResult()
         # Depth comes from the single-sampled label pass whenever that pass runs (exact at pixel
         # centres, consistent with the labels); with rgb + depth alone it comes from the colour
@@ -165,6 +184,8 @@ class SceneRenderer:
         mine = gl.pid == os.getpid()
         for p in gl.passes.values():
             (release_offscreen if mine else abandon_offscreen)(p.offscreen)
+        if gl.direct is not None:
+            (gl.direct.release if mine else gl.direct.abandon)()
 
     def __enter__(self) -> SceneRenderer:
         return self
@@ -185,19 +206,52 @@ class SceneRenderer:
         return state
 
     # --- internals ----------------------------------------------------------------------------
-    def _pass(self, kind: PassKind) -> _Pass:
-        """The ``"color"`` or ``"labels"`` pass of this process, created on first use."""
+    def _wants_direct(self) -> bool:
+        return self.config.backend == "direct" and self.config.lighting == "baked" and not self._direct_failed
+
+    def _state(self) -> _GLState:
+        """This process's GL state; one inherited through fork is abandoned, never called into."""
         gl = self._gl
         pid = os.getpid()
-        if gl is not None and gl.pid != pid:  # inherited through fork: never call into the parent's GL
+        if gl is not None and gl.pid != pid:
             logger.debug(
                 "renderer of %r inherited by process %d; creating new contexts", self.scene_name, pid
             )
             for p in gl.passes.values():
                 abandon_offscreen(p.offscreen)
+            if gl.direct is not None:
+                gl.direct.abandon()
             gl = None
         if gl is None:
             gl = self._gl = _GLState(pid, {})
+        return gl
+
+    def _direct_pass(self) -> DirectPass | None:
+        """The direct pass of this process, created on first use; None (and a warning) if it fails."""
+        gl = self._state()
+        if gl.direct is None:
+            try:
+                gl.direct = DirectPass(self._merged, self.config, self._intrinsics)
+            except Exception as err:
+                self._direct_failed = True
+                logger.warning(
+                    "direct render path unavailable for %r (%s: %s); using the pyrender path",
+                    self.scene_name,
+                    type(err).__name__,
+                    err,
+                )
+                return None
+            logger.debug(
+                "direct pass for %r: %d triangles in %d batches",
+                self.scene_name,
+                self._merged.num_triangles,
+                len(self._merged.color_batches),
+            )
+        return gl.direct
+
+    def _pass(self, kind: PassKind) -> _Pass:
+        """The ``"color"`` or ``"labels"`` pass of this process, created on first use."""
+        gl = self._state()
         if kind not in gl.passes:
             gl.passes[kind] = self._create_pass(kind)
         return gl.passes[kind]

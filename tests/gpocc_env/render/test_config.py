@@ -30,6 +30,7 @@ def test_given_intrinsics_override_hfov_and_size():
         ({"ambient": 1.5}, "ambient"),
         ({"lighting": "pbr"}, "lighting"),
         ({"light_intensity": -1.0}, "light_intensity"),
+        ({"backend": "vulkan"}, "backend"),
     ],
 )
 def test_bad_values_raise(kwargs, match):

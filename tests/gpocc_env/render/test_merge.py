@@ -48,3 +48,14 @@ def test_baked_shading_is_ambient_plus_lambert():
     assert out[0, 0] == out[1, 0]  # two-sided
     assert out[0, 0] > out[2, 0] > 200 * 0.35  # the key light is mostly from above
     assert (out[:, 3] == 200).all()
+
+
+def test_colour_batches_carry_each_corner_class_id():
+    a = textured_quad_part((0.0, 0.0), (1.0, 1.0), 0.0, ClassId.FLOOR, 1)
+    red = box_part((0, 0, 0), (1, 1, 1), ClassId.CHAIR, 2, "solid", (255, 0, 0))
+    table = box_part((2, 0, 0), (3, 1, 1), ClassId.TABLE, 3, "solid")
+    plain, textured = merge_scene(SemanticScene([red, a, table], FLOOR)).color_batches
+    assert plain.class_ids.dtype == np.uint8 and len(plain.class_ids) == len(plain.positions)
+    # Parts keep their order inside a batch: the chair's 36 corners first, then the table's.
+    np.testing.assert_array_equal(plain.class_ids, [ClassId.CHAIR] * 36 + [ClassId.TABLE] * 36)
+    np.testing.assert_array_equal(textured.class_ids, np.full(len(textured.positions), ClassId.FLOOR))

@@ -46,17 +46,23 @@ def _plane_z_depth(intr: CameraIntrinsics, pose: np.ndarray, p0: np.ndarray, n: 
     return ((p0 - pose[:3, 3]) @ n) / (rays @ n)
 
 
+BACKENDS = ("direct", "pyrender")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 @pytest.mark.parametrize("modes", [("depth",), ("rgb", "depth"), ("depth", "labels")])
-def test_depth_of_fronto_parallel_plane_is_its_distance(modes):
+def test_depth_of_fronto_parallel_plane_is_its_distance(modes, backend):
     # A wall at x = 3 seen from x = 0.6 looking along +x: z-depth 2.4 at every pixel (not range).
     wall = _quad([[3.0, -20, -20], [3.0, 20, -20], [3.0, 20, 20], [3.0, -20, 20]])
-    with SceneRenderer(_scene([wall])) as r:
+    with SceneRenderer(_scene([wall]), RenderConfig(backend=backend)) as r:
         out = r.render(look_at_pose([0.6, 0.0, 1.0], [3.0, 0.0, 1.0]), modes)
+        assert r.backend == backend
     assert out.depth.dtype == np.float32 and out.depth.shape == (128, 128)
     np.testing.assert_allclose(out.depth, 2.4, atol=2e-4)
 
 
-def test_depth_of_oblique_plane_matches_ray_intersection():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_depth_of_oblique_plane_matches_ray_intersection(backend):
     n = np.array([np.cos(0.6), np.sin(0.6), 0.3])
     n /= np.linalg.norm(n)
     p0 = np.array([3.0, 0.2, 1.0])
@@ -65,7 +71,7 @@ def test_depth_of_oblique_plane_matches_ray_intersection():
     w = np.cross(n, u)
     corners = [p0 + 30 * (a * u + b * w) for a, b in [(-1, -1), (1, -1), (1, 1), (-1, 1)]]
     pose = pose_from_yaw_pitch([0.0, 0.0, 1.0], 0.2, 0.1)
-    with SceneRenderer(_scene([_quad(corners)]), RenderConfig(zfar=50.0)) as r:
+    with SceneRenderer(_scene([_quad(corners)]), RenderConfig(zfar=50.0, backend=backend)) as r:
         depth = r.render(pose, ("depth",)).depth
         expected = _plane_z_depth(r.intrinsics, pose, p0, n)
     hit = (expected > 0.05) & (expected < 50.0)
@@ -74,13 +80,14 @@ def test_depth_of_oblique_plane_matches_ray_intersection():
     np.testing.assert_allclose(depth[hit], expected[hit], rtol=2e-4, atol=1e-4)
 
 
-def test_off_centre_principal_point_moves_the_image_as_the_pinhole_model_says():
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_off_centre_principal_point_moves_the_image_as_the_pinhole_model_says(backend):
     # A small marker 2 m ahead, 0.3 m right and 0.2 m down (OpenCV camera): pixel (fx*0.15 + cx, fy*0.1 + cy).
     intr = CameraIntrinsics(fx=100.0, fy=90.0, cx=40.0, cy=85.0, width=128, height=128)
     pose = np.eye(4)  # camera at the origin looking along +z (world), image y = world y
     marker = box_part((0.27, 0.17, 1.99), (0.33, 0.23, 2.01), ClassId.OBJECTS, 1, "solid")
     backdrop = _quad([[-9, -9, 6.0], [9, -9, 6.0], [9, 9, 6.0], [-9, 9, 6.0]], ClassId.WALL)
-    with SceneRenderer(_scene([marker, backdrop]), RenderConfig(intrinsics=intr)) as r:
+    with SceneRenderer(_scene([marker, backdrop]), RenderConfig(intrinsics=intr, backend=backend)) as r:
         assert r.intrinsics == intr
         labels = r.render(pose, ("labels",)).labels
     vv, uu = np.nonzero(labels == ClassId.OBJECTS)
@@ -108,9 +115,10 @@ def _ray_cast_labels(
     return labels.reshape(intr.height, intr.width), z.reshape(intr.height, intr.width)
 
 
-def test_label_and_depth_images_match_ray_cast_scene(room):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_label_and_depth_images_match_ray_cast_scene(room, backend):
     pose = pose_from_yaw_pitch([1.2, 1.9, 1.25], 0.35, -0.25)
-    with SceneRenderer(room, RenderConfig(width=96, height=64, hfov_deg=100.0)) as r:
+    with SceneRenderer(room, RenderConfig(width=96, height=64, hfov_deg=100.0, backend=backend)) as r:
         out = r.render(pose, ("rgb", "depth", "labels"))
         expected, expected_z = _ray_cast_labels(room, r.intrinsics, pose)
     assert out.labels.shape == (64, 96) and out.labels.dtype == np.uint8
@@ -123,7 +131,9 @@ def test_label_and_depth_images_match_ray_cast_scene(room):
     np.testing.assert_allclose(out.depth[agree], expected_z[agree], atol=2e-3)
 
 
-def test_back_projected_depth_lands_on_the_mesh_surface(room, room_renderer):
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_back_projected_depth_lands_on_the_mesh_surface(room, backend):
+    room_renderer = SceneRenderer(room, RenderConfig(backend=backend))
     combined = trimesh.util.concatenate([p.mesh for p in room.parts])
     rng = np.random.default_rng(0)
     for modes in [("rgb", "depth"), ("depth", "labels")]:
@@ -138,6 +148,7 @@ def test_back_projected_depth_lands_on_the_mesh_surface(room, room_renderer):
             _, dist, _ = trimesh.proximity.closest_point(combined, sample)
             assert dist.max() < 0.08, f"{modes}: a back-projected point is {dist.max():.3f} m off the mesh"
             assert np.median(dist) < 0.01
+    room_renderer.close()
 
 
 def test_rgb_is_lit_uint8_and_distinguishes_wall_orientations(room_renderer):
