@@ -1,0 +1,64 @@
+"""``python -m perception.data.cli``: build a data set of posed frames and ground truth from the env.
+
+Example::
+
+    python -m perception.data.cli --split train --num-scenes 200 --out data/train --workers 2
+    python -m perception.data.cli --split train --num-scenes 200 --out data/train --resume  # finish / check
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import time
+
+from perception.data.build import build_dataset
+from perception.data.config import DatasetConfig
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    d = DatasetConfig(split="train", num_scenes=1, out_dir=".")
+    p = argparse.ArgumentParser(prog="python -m perception.data.cli", description=__doc__.split("\n")[0])
+    p.add_argument("--split", required=True, choices=["train", "val", "test"])
+    p.add_argument("--num-scenes", type=int, required=True, help="sequences (one per scene) to build")
+    p.add_argument("--out", required=True, help="output folder (shards + manifest.json)")
+    p.add_argument("--first-scene", type=int, default=d.first_scene)
+    p.add_argument("--frames", type=int, default=d.frames_per_sequence, help="frames per sequence")
+    p.add_argument("--image-size", type=int, default=d.image_size)
+    p.add_argument("--hfov", type=float, default=d.hfov_deg)
+    p.add_argument("--seed", type=int, default=d.seed)
+    p.add_argument("--shard-size", type=int, default=d.sequences_per_shard, help="sequences per shard")
+    p.add_argument("--workers", type=int, default=d.workers, help="worker processes (0 = in this process)")
+    p.add_argument("--frames-between", type=int, default=d.frames_between, help="walk steps between frames")
+    p.add_argument(
+        "--resume", action="store_true", help="keep valid shards of an earlier build, build the rest"
+    )
+    p.add_argument("--no-progress", action="store_true")
+    return p.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    config = DatasetConfig(
+        split=args.split,
+        num_scenes=args.num_scenes,
+        out_dir=args.out,
+        first_scene=args.first_scene,
+        frames_per_sequence=args.frames,
+        image_size=args.image_size,
+        hfov_deg=args.hfov,
+        seed=args.seed,
+        sequences_per_shard=args.shard_size,
+        workers=args.workers,
+        frames_between=args.frames_between,
+    )
+    t0 = time.perf_counter()
+    path = build_dataset(config, resume=args.resume, progress=not args.no_progress)
+    print(
+        f"wrote {path} ({config.num_scenes} sequences x {config.frames_per_sequence} frames) in {time.perf_counter() - t0:.1f} s"
+    )
+
+
+if __name__ == "__main__":
+    main()

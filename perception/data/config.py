@@ -1,0 +1,120 @@
+"""Typed configuration of a data set build (issue 6, "Data").
+
+A data set is ``num_scenes`` sequences, one per procedural scene of a split, each ``frames_per_sequence``
+posed frames of a scripted walk (the EmbodiedOcc-ScanNet layout: 30 frames per scene; every frame
+carries the Occ-ScanNet local 60 x 60 x 36 ground truth and its frustum mask).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from gpocc_env.scenes import SPLITS
+
+
+@dataclass(frozen=True)
+class DatasetConfig:
+    """What to build and where.
+
+    Attributes:
+        split: Scene split (``"train"``, ``"val"``, ``"test"``; :data:`gpocc_env.scenes.SPLITS`).
+        num_scenes: Number of sequences (= scenes) to build.
+        out_dir: Output folder (shards and ``manifest.json``).
+        first_scene: Index of the first scene in the split (scene ``first_scene + i`` is sequence ``i``).
+        frames_per_sequence: Posed frames per sequence (30, as EmbodiedOcc-ScanNet).
+        image_size: Square image side, pixels.
+        hfov_deg: Horizontal field of view, degrees (Habitat's 90).
+        seed: Seed of the walks (start pose and turn choices); scenes come from their split index.
+        sequences_per_shard: Sequences stored per shard file.
+        workers: Worker processes (0 = build in this process). Results do not depend on it.
+        camera_height: Camera height above the floor, metres.
+        pitch_deg_range: ``(lo, hi)`` camera pitch drawn once per sequence, degrees (< 0 looks down).
+        frames_between: Walk steps between two kept frames (1 = every step).
+    """
+
+    split: str
+    num_scenes: int
+    out_dir: str
+    first_scene: int = 0
+    frames_per_sequence: int = 30
+    image_size: int = 128
+    hfov_deg: float = 90.0
+    seed: int = 0
+    sequences_per_shard: int = 4
+    workers: int = 0
+    camera_height: float = 1.5
+    pitch_deg_range: tuple[float, float] = (-20.0, 0.0)
+    frames_between: int = 2
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "out_dir", str(self.out_dir))
+        object.__setattr__(self, "pitch_deg_range", tuple(float(p) for p in self.pitch_deg_range))
+        if self.split not in SPLITS:
+            raise ValueError(f"DatasetConfig.split must be one of {sorted(SPLITS)}, got {self.split!r}")
+        for name in (
+            "num_scenes",
+            "frames_per_sequence",
+            "image_size",
+            "sequences_per_shard",
+            "frames_between",
+        ):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"DatasetConfig.{name} must be a positive int, got {v!r}")
+        for name in ("first_scene", "seed", "workers"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"DatasetConfig.{name} must be a non-negative int, got {v!r}")
+        if self.first_scene + self.num_scenes > len(SPLITS[self.split]):
+            raise ValueError(
+                f"DatasetConfig: scenes {self.first_scene}..{self.first_scene + self.num_scenes - 1} exceed "
+                f"split {self.split!r} ({len(SPLITS[self.split])} scenes)"
+            )
+        if not 0.0 < self.hfov_deg < 180.0:
+            raise ValueError(f"DatasetConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        if not self.camera_height > 0:
+            raise ValueError(f"DatasetConfig.camera_height must be positive, got {self.camera_height}")
+        lo, hi = self.pitch_deg_range if len(self.pitch_deg_range) == 2 else (1.0, 0.0)
+        if not (-45.0 <= lo <= hi <= 45.0):
+            raise ValueError(
+                f"DatasetConfig.pitch_deg_range must be (lo, hi) with -45 <= lo <= hi <= 45, got {self.pitch_deg_range}"
+            )
+
+    @property
+    def num_shards(self) -> int:
+        return -(-self.num_scenes // self.sequences_per_shard)
+
+    def shard_sequences(self, shard: int) -> range:
+        """Sequence indices stored in shard ``shard``."""
+        start = shard * self.sequences_per_shard
+        return range(start, min(start + self.sequences_per_shard, self.num_scenes))
+
+    def content_dict(self) -> dict[str, Any]:
+        """The fields that decide the shards' bytes (``workers`` and ``out_dir`` do not)."""
+        d = self.to_dict()
+        d.pop("workers")
+        d.pop("out_dir")
+        return d
+
+    def to_dict(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["pitch_deg_range"] = list(self.pitch_deg_range)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DatasetConfig:
+        """Build from a mapping (a manifest, a CLI); unknown keys are errors."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(
+                f"DatasetConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}"
+            )
+        return cls(**d)
+
+    @property
+    def out_path(self) -> Path:
+        return Path(self.out_dir)

@@ -1,0 +1,95 @@
+"""A scripted walk for data collection: forward until blocked, then turn (random direction).
+
+Motion and collisions are the env's own (:func:`gpocc_env.agent.apply_motion` over the scene's
+:class:`~gpocc_env.agent.NavigationGrid`); this module only decides the actions. A few random turns
+on open floor keep the views varied, so the 30 frames of a sequence see the room from several
+headings (EmbodiedOcc-ScanNet's sequences sweep a room the same way).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from gpocc_env.agent import (
+    Action,
+    AgentConfig,
+    AgentPose,
+    MotionConfig,
+    apply_motion,
+    command_from_discrete,
+    navigation_grid,
+)
+from gpocc_env.scenes import SemanticScene
+
+
+@dataclass(frozen=True)
+class WalkConfig:
+    """Attributes:
+    num_frames: Camera poses to return.
+    frames_between: Walk steps between two returned poses.
+    pitch_rad: Camera pitch (radians, < 0 looks down), fixed over the walk.
+    camera_height: Camera height above the floor, metres.
+    random_turn_prob: Probability of a turn on open floor (views of several headings).
+    start_clearance_m: Extra clearance of the start cell beyond the agent radius, metres.
+    """
+
+    num_frames: int = 30
+    frames_between: int = 2
+    pitch_rad: float = 0.0
+    camera_height: float = 1.5
+    random_turn_prob: float = 0.15
+    start_clearance_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        if self.num_frames < 1 or self.frames_between < 1:
+            raise ValueError(
+                f"WalkConfig: num_frames and frames_between must be >= 1, got {self.num_frames}, {self.frames_between}"
+            )
+        if not 0.0 <= self.random_turn_prob <= 1.0:
+            raise ValueError(f"WalkConfig.random_turn_prob must be in [0, 1], got {self.random_turn_prob}")
+
+
+def scripted_walk(scene: SemanticScene, rng: np.random.Generator, config: WalkConfig) -> np.ndarray:
+    """Camera poses of a forward-until-blocked-then-turn walk.
+
+    Args:
+        scene: The scene (its navigable floor and geometry give the collisions).
+        rng: Source of the start pose and the turn choices.
+        config: Walk settings.
+
+    Returns:
+        ``[num_frames, 4, 4]`` float64 OpenCV camera-to-world poses (world frame).
+    """
+    agent = AgentConfig(camera_height=config.camera_height)
+    motion = MotionConfig()
+    nav = navigation_grid(scene, agent)
+    xy = nav.sample_free_xy(rng, config.start_clearance_m)
+    pose = AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), config.pitch_rad)
+    turn = Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT
+    turning = 0
+    poses = []
+    step = 0
+    while len(poses) < config.num_frames:
+        if step % config.frames_between == 0:
+            poses.append(pose.camera_pose(scene.floor_z, config.camera_height))
+        step += 1
+        if turning > 0:
+            action, turning = turn, turning - 1
+        elif rng.random() < config.random_turn_prob:
+            action = Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT
+        else:
+            action = Action.MOVE_FORWARD
+        result = apply_motion(pose, command_from_discrete(action, motion), nav, motion)
+        if action == Action.MOVE_FORWARD and (result.collided or result.moved_m < 0.5 * motion.forward_m):
+            # Blocked: turn away for 2-5 steps (60-150 degrees), same direction as last time half the time.
+            turn = (
+                turn
+                if rng.random() < 0.5
+                else (Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT)
+            )
+            turning = int(rng.integers(2, 6))
+        pose = result.pose
+    return np.stack(poses)

@@ -1,0 +1,10 @@
+"""Training of GPOcc / GPOcc++ (issue 6): AdamW + warm-up/cosine, two-stage temporal schedule, DDP, resume."""
+
+from __future__ import annotations
+
+from perception.training.config import TrainConfig
+from perception.training.loop import Trainer, TrainingStep, train
+from perception.training.schedule import batch_indices, lr_factor
+from perception.training.state import TrainStateError
+
+__all__ = ["TrainConfig", "TrainStateError", "Trainer", "TrainingStep", "batch_indices", "lr_factor", "train"]

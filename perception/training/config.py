@@ -1,0 +1,155 @@
+"""Typed configuration of a training run (issue 6, "Training"; paper "Implementation Details").
+
+The paper: AdamW (weight decay 0.01), lr linearly warmed up for 1000 iterations to 2e-4 then cosine,
+gradient clipping 1.0; for temporal models a two-stage schedule: a monocular stage (current frame
+only) then a temporal stage (frames in order, earlier frames' features cached and fed to the
+current one). Our defaults keep the recipe and shrink the lengths to what a CPU run allows.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from perception.losses import LossConfig
+from perception.models import PRESETS, GPOccConfig, preset
+
+DeviceName = Literal["auto", "cpu", "cuda"]
+_DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run.
+
+    Attributes:
+        data_dir: Training data set folder (``perception.data`` manifest).
+        out_dir: Run folder: ``train_state.pt`` (resumable), ``model.pt`` (the model checkpoint), ``tb/``.
+        preset: Model preset (:data:`perception.models.PRESETS`).
+        model_overrides: Fields of :class:`GPOccConfig` changed from the preset (None = none).
+        init_checkpoint: Start from this model checkpoint's weights (e.g. a finished stage 1).
+        monocular_steps: Stage 1 optimiser steps (T = 1 frames).
+        temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
+            Needs a preset with temporal fusion.
+        clip_length: Frames per stage-2 clip: ``clip_length - 1`` cached history frames + the current one.
+        batch_size: Items per process and step.
+        lr: Peak learning rate (each stage warms up to it, then cosine-decays to ``min_lr_ratio * lr``).
+        min_lr_ratio: Final learning rate as a fraction of ``lr``.
+        warmup_steps: Linear warm-up steps at the start of each stage.
+        weight_decay: AdamW weight decay (0.01).
+        grad_clip: Max gradient norm (1.0).
+        loss: Loss weights.
+        seed: Seed of the initial weights and the data order.
+        checkpoint_every: Steps between ``train_state.pt`` / ``model.pt`` writes (and at the end).
+        log_every: Steps between TensorBoard scalars.
+        resume: Continue from ``out_dir/train_state.pt`` when it exists (exact: same weights as uninterrupted).
+        device: "auto" (cuda when available), "cpu" or "cuda".
+        num_threads: torch intra-op threads per process (0 = torch's default).
+        progress: tqdm bar (rank 0).
+        max_steps_this_run: Stop after this many steps in this call (None = run to the end); the state
+            is saved so that a resumed run continues (used to test resumption, and to split long runs).
+    """
+
+    data_dir: str
+    out_dir: str
+    preset: str = "gpocc_pp"
+    model_overrides: dict[str, Any] | None = None
+    init_checkpoint: str | None = None
+    monocular_steps: int = 1000
+    temporal_steps: int = 0
+    clip_length: int = 4
+    batch_size: int = 1
+    lr: float = 2e-4
+    min_lr_ratio: float = 0.05
+    warmup_steps: int = 100
+    weight_decay: float = 0.01
+    grad_clip: float = 1.0
+    loss: LossConfig = field(default_factory=LossConfig)
+    seed: int = 0
+    checkpoint_every: int = 100
+    log_every: int = 10
+    resume: bool = True
+    device: DeviceName = "auto"
+    num_threads: int = 0
+    progress: bool = True
+    max_steps_this_run: int | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "data_dir", str(self.data_dir))
+        object.__setattr__(self, "out_dir", str(self.out_dir))
+        if self.preset not in PRESETS:
+            raise ValueError(f"TrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
+        for name in ("monocular_steps", "temporal_steps", "warmup_steps", "num_threads", "seed"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+                raise ValueError(f"TrainConfig.{name} must be a non-negative int, got {v!r}")
+        for name in ("clip_length", "batch_size", "checkpoint_every", "log_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
+        if self.total_steps == 0:
+            raise ValueError("TrainConfig: monocular_steps + temporal_steps must be > 0")
+        if not self.lr > 0 or not 0 <= self.min_lr_ratio <= 1:
+            raise ValueError(
+                f"TrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
+            )
+        if self.weight_decay < 0 or not self.grad_clip > 0:
+            raise ValueError(
+                f"TrainConfig: need weight_decay >= 0 and grad_clip > 0, got {self.weight_decay}, {self.grad_clip}"
+            )
+        if self.device not in _DEVICES:
+            raise ValueError(f"TrainConfig.device must be one of {_DEVICES}, got {self.device!r}")
+        if self.max_steps_this_run is not None and self.max_steps_this_run < 1:
+            raise ValueError(
+                f"TrainConfig.max_steps_this_run must be >= 1 or None, got {self.max_steps_this_run}"
+            )
+        if not isinstance(self.loss, LossConfig):
+            raise ValueError(f"TrainConfig.loss must be a LossConfig, got {type(self.loss).__name__}")
+        model = self.model_config()  # validates the overrides
+        if self.temporal_steps > 0:
+            if model.fusion != "temporal":
+                raise ValueError(
+                    f"TrainConfig: temporal_steps > 0 needs a model with temporal fusion; preset {self.preset!r} "
+                    f"has fusion={model.fusion!r}"
+                )
+            if not 2 <= self.clip_length <= model.cache_window:
+                raise ValueError(
+                    f"TrainConfig.clip_length must be in 2..cache_window={model.cache_window} for the temporal "
+                    f"stage, got {self.clip_length}"
+                )
+
+    @property
+    def total_steps(self) -> int:
+        return self.monocular_steps + self.temporal_steps
+
+    def model_config(self) -> GPOccConfig:
+        return preset(self.preset, **dict(self.model_overrides or {}))
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        d["loss"] = dataclasses.asdict(self.loss)
+        if d["loss"]["class_weights"] is not None:
+            d["loss"]["class_weights"] = list(d["loss"]["class_weights"])
+        d["model_overrides"] = None if self.model_overrides is None else dict(self.model_overrides)
+        for k, v in list(d["model_overrides"].items() if d["model_overrides"] else []):
+            d["model_overrides"][k] = list(v) if isinstance(v, tuple) else v
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
+        """Build from a mapping (a JSON file, a saved state); unknown keys are errors."""
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise ValueError(f"TrainConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}")
+        kwargs = dict(d)
+        if isinstance(kwargs.get("loss"), dict):
+            kwargs["loss"] = LossConfig.from_dict(kwargs["loss"])
+        return cls(**kwargs)
+
+    def stage_of(self, step: int) -> tuple[str, int, int]:
+        """``(stage name, step within the stage, stage length)`` of global step ``step`` (0-based)."""
+        if step < self.monocular_steps:
+            return "monocular", step, self.monocular_steps
+        return "temporal", step - self.monocular_steps, self.temporal_steps

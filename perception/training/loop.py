@@ -1,0 +1,210 @@
+"""The training loop: ``train(config) -> model checkpoint path`` (single process or DDP under torchrun).
+
+Per step: the stage's batch (:func:`~perception.training.schedule.batch_indices`), the paper's
+objective (:func:`perception.losses.total_loss` on the frustum voxels + depth), backward, gradient
+clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
+
+- Stage 1 ("monocular"): each item is one frame (T = 1).
+- Stage 2 ("temporal", GPOcc++): each item is a clip; its first ``clip_length - 1`` frames run in
+  chronological order without gradients, their fusion keys / values cached, and the last frame
+  attends to that cache (paper "Implementation Details": "features from previous frames are
+  cached and fed to the current frame"); the loss is the last frame's.
+
+Rank 0 writes TensorBoard scalars, the tqdm bar, ``train_state.pt`` and ``model.pt``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+from typing import Any
+
+import torch
+from torch import Tensor, nn
+from torch.nn.parallel import DistributedDataParallel
+from tqdm import tqdm
+
+from perception.checkpoints import load_checkpoint, save_checkpoint
+from perception.data import ClipDataset, FrameDataset, local_grids_of
+from perception.losses import LossConfig, total_loss
+from perception.models import GPOccModel
+from perception.training.config import TrainConfig
+from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
+from perception.training.schedule import batch_indices, lr_factor
+from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
+
+logger = logging.getLogger(__name__)
+
+MODEL_NAME = "model.pt"
+_STAGE_IDS = {"monocular": 0, "temporal": 1}
+# perception.losses.scal._bce_one computes -(log(x).clamp(max=100)), i.e. +inf at x = 0 (the clamp is
+# meant for -log(x)); a floor of 1e-6 on the probabilities keeps every ratio > 0 and every loss finite.
+PROB_FLOOR = 1e-6
+
+
+class TrainingStep(nn.Module):
+    """Model + objective as one module, so that DDP wraps the whole step (streaming included)."""
+
+    def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
+        super().__init__()
+        self.model = model
+        self.loss_config = loss
+
+    def forward(self, batch: dict[str, Tensor], temporal: bool) -> tuple[Tensor, dict[str, Tensor]]:
+        grids = local_grids_of(batch)
+        model = self.model
+        keys = ("images", "intrinsics", "cam_to_world", "depth")
+        if not temporal:
+            out = model(*(batch[k] for k in keys), local_grids=grids)
+            frames = slice(None)
+        else:
+            t = batch["images"].shape[1]
+            model.reset_stream()
+            with torch.no_grad():  # history: features cached, no gradients (paper's stage 2)
+                for i in range(t - 1):
+                    model.stream_step(*(batch[k][:, i : i + 1] for k in keys))
+            out = model.stream_step(
+                *(batch[k][:, t - 1 :] for k in keys), local_grids=[row[-1:] for row in grids]
+            )
+            model.reset_stream()
+            frames = slice(t - 1, None)
+        # Floor the probabilities: a voxel no Gaussian reaches has exactly 0 for every class, so a class
+        # present in the target but nowhere predicted gives sem_scal's BCE(0) (see PROB_FLOOR).
+        return total_loss(
+            out.occupancy.clamp_min(PROB_FLOOR),
+            batch["local_labels"][:, frames],
+            batch["frustum"][:, frames],
+            self.loss_config,
+            pred_depth=out.predicted_depth,
+            gt_depth=batch["depth"][:, frames],
+            intrinsics=batch["intrinsics"][:, frames],
+        )
+
+
+def _collate(items: list[dict[str, Tensor]], device: torch.device) -> dict[str, Tensor]:
+    out = {k: torch.stack([it[k] for it in items]) for k in items[0]}
+    return {k: (v if k == "local_grid_to_world" else v.to(device)) for k, v in out.items()}
+
+
+class Trainer:
+    """A training run (see the module docstring); :meth:`run` trains and returns the model checkpoint."""
+
+    def __init__(self, config: TrainConfig) -> None:
+        self.config = config
+        if config.num_threads:
+            torch.set_num_threads(config.num_threads)
+        self.dist: DistInfo = init_distributed(config.device)
+        self.out_dir = Path(config.out_dir)
+        torch.manual_seed(config.seed)  # identical initial weights on every rank
+        self.model = GPOccModel(config.model_config()).to(self.dist.device)
+        if config.init_checkpoint:
+            self.model.load_state_dict(load_checkpoint(config.init_checkpoint).model.state_dict())
+        self.model.train()
+        self.optimizer = torch.optim.AdamW(
+            self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+        )
+        self.step = 0
+        state_path = self.out_dir / STATE_NAME
+        if config.resume and state_path.is_file():
+            payload = load_state(state_path, config.to_dict())
+            self.model.load_state_dict(payload["model"])
+            self.optimizer.load_state_dict(payload["optimizer"])
+            restore_rng(payload)
+            self.step = int(payload["step"])
+            logger.info("resumed %s at step %d", state_path, self.step)
+        self.step_module: nn.Module = TrainingStep(self.model, config.loss)
+        if self.dist.distributed:
+            ids = [self.dist.device.index] if self.dist.device.type == "cuda" else None
+            self.step_module = DistributedDataParallel(self.step_module, device_ids=ids)
+        self.datasets: dict[str, Any] = {"monocular": FrameDataset(config.data_dir)}
+        if config.temporal_steps:
+            self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
+        self.writer = self._writer() if self.dist.is_main else None
+
+    def _writer(self) -> Any:
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+        except ImportError:  # tensorboard is an optional extra
+            logger.warning("tensorboard is not installed: no TensorBoard logs (pip install tensorboard)")
+            return None
+        return SummaryWriter(str(self.out_dir / "tb"), purge_step=self.step)
+
+    # --- one step -------------------------------------------------------------------------------
+    def _batch(self, stage: str, stage_step: int) -> dict[str, Tensor]:
+        ds = self.datasets[stage]
+        c = self.config
+        idx = batch_indices(
+            stage_step, len(ds), c.batch_size, self.dist.world_size, self.dist.rank, c.seed, _STAGE_IDS[stage]
+        )
+        return _collate([ds[i] for i in idx], self.dist.device)
+
+    def train_step(self) -> dict[str, float]:
+        c = self.config
+        stage, stage_step, stage_len = c.stage_of(self.step)
+        lr = c.lr * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
+        for group in self.optimizer.param_groups:
+            group["lr"] = lr
+        batch = self._batch(stage, stage_step)
+        loss, terms = self.step_module(batch, temporal=stage == "temporal")
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), c.grad_clip)
+        self.optimizer.step()
+        self.step += 1
+        logs = {k: float(all_reduce_mean(v, self.dist)) for k, v in terms.items()}
+        logs.update(lr=lr, grad_norm=float(grad_norm))
+        return logs
+
+    # --- the run --------------------------------------------------------------------------------
+    def save(self) -> Path:
+        """Write ``train_state.pt`` and ``model.pt`` (rank 0); returns the model checkpoint's path."""
+        path = self.out_dir / MODEL_NAME
+        if self.dist.is_main:
+            save_state(
+                self.out_dir / STATE_NAME, self.step, self.config.to_dict(), self.model, self.optimizer
+            )
+            extra = {"step": self.step, "train_config": self.config.to_dict()}
+            save_checkpoint(path, self.model, extra=extra)
+        barrier(self.dist)
+        return path
+
+    def run(self) -> Path:
+        c = self.config
+        end = (
+            c.total_steps
+            if c.max_steps_this_run is None
+            else min(c.total_steps, self.step + c.max_steps_this_run)
+        )
+        bar = tqdm(
+            total=c.total_steps,
+            initial=self.step,
+            desc=f"train {c.preset}",
+            disable=not (c.progress and self.dist.is_main),
+        )
+        t0, s0 = time.perf_counter(), self.step
+        try:
+            while self.step < end:
+                logs = self.train_step()
+                bar.update(1)
+                bar.set_postfix(loss=f"{logs['total']:.3f}", stage=c.stage_of(self.step - 1)[0][:4])
+                if self.writer is not None and (self.step % c.log_every == 0 or self.step == end):
+                    for k, v in logs.items():
+                        self.writer.add_scalar(f"train/{k}", v, self.step)
+                    self.writer.add_scalar(
+                        "train/steps_per_s", (self.step - s0) / max(time.perf_counter() - t0, 1e-9), self.step
+                    )
+                if self.step % c.checkpoint_every == 0 and self.step < end:
+                    self.save()
+        finally:
+            bar.close()
+        path = self.save()
+        if self.writer is not None:
+            self.writer.close()
+        logger.info("trained %s to step %d in %.1f s", c.preset, self.step, time.perf_counter() - t0)
+        return path
+
+
+def train(config: TrainConfig) -> Path:
+    """Train (or resume) the run ``config`` describes; returns the path of its ``model.pt`` checkpoint."""
+    return Trainer(config).run()

@@ -1,0 +1,40 @@
+"""A tiny data set (1 scene x 6 frames at 64 x 64: the oracle needs rays dense enough) and a tiny untrained checkpoint for the evaluation tests."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from perception.checkpoints import save_checkpoint
+from perception.data import DatasetConfig, build_dataset
+from perception.models import GPOccModel, preset
+
+TINY_MODEL = {
+    "feature_dim": 16,
+    "backbone_widths": (8, 8, 16, 16),
+    "head_hidden": 16,
+    "num_anchors": 2,
+    "fusion_heads": 2,
+    "fusion_blocks": 1,
+    "cache_window": 4,
+}
+
+
+@pytest.fixture(scope="session")
+def eval_data(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval_ds")
+    config = DatasetConfig(
+        split="val", num_scenes=1, out_dir=str(root), frames_per_sequence=6, image_size=64, seed=2
+    )
+    build_dataset(config, progress=False)
+    return root
+
+
+@pytest.fixture(scope="session")
+def tiny_checkpoints(tmp_path_factory):
+    root = tmp_path_factory.mktemp("eval_ckpt")
+    out = {}
+    for role in ("gpocc", "gpocc_pp"):
+        torch.manual_seed(0)
+        out[role] = str(save_checkpoint(root / f"{role}.pt", GPOccModel(preset(role, **TINY_MODEL))))
+    return out

@@ -1,0 +1,96 @@
+"""The Markdown / JSON writer and the end-to-end ``evaluate`` on a tiny set."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from gpocc_env.core.classes import CLASS_NAMES
+from perception.evaluation import EvalConfig, evaluate
+from perception.evaluation.report import class_table, component_table, profile_table, sampling_pruning_table
+
+
+def _summary(iou, miou, fps=10.0):
+    per = {c: float(i) for i, c in enumerate(CLASS_NAMES[1:])}
+    per["tvs"] = float("nan")
+    return {"iou": iou, "miou": miou, "per_class": per, "fps": fps}
+
+
+def test_class_table_layout():
+    md = class_table("T", {"A": _summary(53.554, 45.1)})
+    header, rule, row = md.strip().splitlines()[2:]
+    assert header.split("|")[1:-1] == [f" {h} " for h in ["Method", "IoU", *CLASS_NAMES[1:], "mIoU"]]
+    cells = [c.strip() for c in row.split("|")[1:-1]]
+    assert len(cells) == 14 and rule.count("|") == 15
+    assert cells[:3] == ["A", "53.55", "0.00"] and cells[-1] == "45.10"
+    assert cells[1 + CLASS_NAMES.index("tvs")] == "-"  # NaN class
+
+
+def test_small_tables():
+    rows = {"GPOcc": _summary(60.0, 50.0, 12.345), "GPOcc++": _summary(61.0, 52.0)}
+    assert "| GPOcc | 50.00 | 60.00 |" in sampling_pruning_table("t", rows)
+    assert "| GPOcc++ | 61.00 | 52.00 | - | - |" in component_table("t", rows, {})
+    assert "| GPOcc | 60.00 | 50.00 | 12.35 | 1.50M |" in profile_table("t", rows, {"GPOcc": 1_500_000})
+
+
+def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
+    config = EvalConfig(
+        data_dir=str(eval_data),
+        out_dir=str(tmp_path),
+        checkpoints=(("gpocc", tiny_checkpoints["gpocc"]), ("gpocc_pp", tiny_checkpoints["gpocc_pp"])),
+        frame_stride=3,
+        progress=False,
+    )
+    results = evaluate(config)
+    names = {
+        "Oracle mapper (upper bound)",
+        "GPOcc",
+        "GPOcc++",
+        "w/o opacity pruning",
+        "Depth back-projection",
+    }
+    assert set(results["monocular"]) == names and set(results["embodied"]) == names
+    loaded = json.loads((tmp_path / "results.json").read_text())
+    assert loaded["monocular"]["GPOcc"]["iou"] == pytest.approx(results["monocular"]["GPOcc"]["iou"])
+    md = (tmp_path / "results.md").read_text()
+    for title in (
+        "Table 1 layout",
+        "Table 2 layout",
+        "Table 4 layout",
+        "Table 5 layout",
+        "Profile, monocular",
+    ):
+        assert title in md
+
+
+def test_eval_config_checks(tiny_checkpoints, tmp_path):
+    with pytest.raises(ValueError, match="unknown roles"):
+        EvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        EvalConfig(
+            data_dir=".", out_dir=".", checkpoints=(("gpocc_pp", str(tmp_path / "x.pt")),), no_pruning_of=None
+        )
+
+
+def test_merge_results_unions_methods_and_checks_settings():
+    from perception.evaluation.report import merge_results
+
+    def part(name, stride=1):
+        cfg = {"data_dir": "d", "frame_stride": stride, "max_sequences": None}
+        meta = {"checkpoints": name, "evaluation time (s)": 1.0}
+        s = _summary(1.0, 2.0)
+        return {
+            "monocular": {name: s},
+            "embodied": {name: s},
+            "params": {name: 1},
+            "config": cfg,
+            "meta": meta,
+            "ablation_sampling_pruning": [],
+            "ablation_components": [],
+        }
+
+    merged = merge_results([part("A"), part("B")])
+    assert set(merged["monocular"]) == {"A", "B"} and set(merged["params"]) == {"A", "B"}
+    with pytest.raises(ValueError, match="differ"):
+        merge_results([part("A"), part("B", stride=2)])

@@ -1,0 +1,154 @@
+"""Training: the loss falls on a tiny set, exact resume, config checks, the CLI, 2-process DDP."""
+
+from __future__ import annotations
+
+import os
+import socket
+
+import pytest
+import torch
+import torch.multiprocessing as mp
+
+from perception.checkpoints import load_checkpoint
+from perception.data import FrameDataset
+from perception.training import TrainConfig, Trainer, TrainStateError, train
+from perception.training.loop import TrainingStep, _collate
+from tests.perception.training.conftest import TINY_MODEL
+
+
+def _config(data, out, **changes) -> TrainConfig:
+    base = dict(
+        data_dir=str(data),
+        out_dir=str(out),
+        preset="gpocc_pp",
+        model_overrides=TINY_MODEL,
+        monocular_steps=3,
+        temporal_steps=0,
+        warmup_steps=1,
+        lr=2e-3,
+        progress=False,
+        num_threads=1,
+        checkpoint_every=1000,
+    )
+    base.update(changes)
+    return TrainConfig(**base)
+
+
+def _mean_loss(model, data) -> float:
+    step = TrainingStep(model, TrainConfig(data_dir=".", out_dir=".").loss)
+    ds = FrameDataset(data)
+    with torch.no_grad():
+        return float(
+            sum(step(_collate([ds[i]], torch.device("cpu")), temporal=False)[0] for i in range(len(ds)))
+        )
+
+
+def test_a_few_steps_reduce_the_loss(tiny_train_data, tmp_path):
+    trainer = Trainer(_config(tiny_train_data, tmp_path, monocular_steps=12, preset="gpocc"))
+    before = _mean_loss(trainer.model, tiny_train_data)
+    trainer.run()
+    after = _mean_loss(trainer.model, tiny_train_data)
+    assert after < 0.9 * before
+
+
+def test_resume_is_exact(tiny_train_data, tmp_path):
+    """Train 4 steps (2 monocular + 2 temporal) at once == 1 + (interrupt) 3 more, resumed."""
+    kw = dict(monocular_steps=2, temporal_steps=2, clip_length=2)
+    full = Trainer(_config(tiny_train_data, tmp_path / "full", **kw))
+    full.run()
+    part = Trainer(_config(tiny_train_data, tmp_path / "part", max_steps_this_run=1, **kw))
+    part.run()
+    assert part.step == 1
+    resumed = Trainer(_config(tiny_train_data, tmp_path / "part", **kw))
+    assert resumed.step == 1
+    resumed.run()
+    assert resumed.step == 4
+    for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)
+    # the shipped checkpoint loads and holds the trained weights
+    loaded = load_checkpoint(tmp_path / "part" / "model.pt").model
+    for a, b in zip(loaded.state_dict().values(), resumed.model.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b)
+
+
+def test_resume_refuses_another_config(tiny_train_data, tmp_path):
+    Trainer(_config(tiny_train_data, tmp_path, monocular_steps=1)).run()
+    with pytest.raises(TrainStateError, match="lr"):
+        Trainer(_config(tiny_train_data, tmp_path, monocular_steps=1, lr=1e-3))
+
+
+def test_config_checks(tiny_train_data, tmp_path):
+    with pytest.raises(ValueError, match="temporal fusion"):
+        _config(tiny_train_data, tmp_path, preset="gpocc", temporal_steps=2)
+    with pytest.raises(ValueError, match="clip_length"):
+        _config(tiny_train_data, tmp_path, temporal_steps=2, clip_length=9)
+    with pytest.raises(ValueError, match="unknown fields"):
+        _config(tiny_train_data, tmp_path, model_overrides={"bogus": 1})
+    with pytest.raises(ValueError, match="unknown keys"):
+        TrainConfig.from_dict({"data_dir": ".", "out_dir": ".", "nope": 1})
+    c = _config(tiny_train_data, tmp_path)
+    assert TrainConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
+
+
+def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
+    from perception.training.cli import main
+
+    main(
+        [
+            "--data",
+            str(tiny_train_data),
+            "--out",
+            str(tmp_path),
+            "--preset",
+            "gpocc_no_ray_sampling",
+            "--model",
+            '{"feature_dim": 16, "backbone_widths": [8, 8, 16, 16], "head_hidden": 16}',
+            "--monocular-steps",
+            "2",
+            "--warmup",
+            "1",
+            "--threads",
+            "1",
+            "--no-progress",
+        ]
+    )
+    ckpt = load_checkpoint(tmp_path / "model.pt")
+    assert ckpt.config.num_anchors == 1 and ckpt.extra["step"] == 2
+    assert any((tmp_path / "tb").iterdir())
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _ddp_worker(rank: int, world: int, port: int, config_dict: dict, out: str) -> None:
+    os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), WORLD_SIZE=str(world))
+    os.environ["LOCAL_RANK"] = str(rank)
+    trainer = Trainer(TrainConfig.from_dict(config_dict))
+    trainer.run()
+    torch.save(trainer.model.state_dict(), os.path.join(out, f"rank{rank}.pt"))
+    torch.distributed.destroy_process_group()
+
+
+def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
+    config = _config(
+        tiny_train_data, tmp_path / "run", monocular_steps=2, temporal_steps=1, clip_length=2, device="cpu"
+    )
+    mp.spawn(_ddp_worker, args=(2, _free_port(), config.to_dict(), str(tmp_path)), nprocs=2, join=True)
+    a = torch.load(tmp_path / "rank0.pt", weights_only=True)
+    b = torch.load(tmp_path / "rank1.pt", weights_only=True)
+    torch.manual_seed(config.seed)
+    init = Trainer(_config(tiny_train_data, tmp_path / "init", monocular_steps=1)).model.state_dict()
+    moved = 0
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=1e-6, msg=k)
+        moved += int(not torch.allclose(a[k], init[k]))
+    assert moved > len(a) // 2  # the weights did train
+    assert load_checkpoint(tmp_path / "run" / "model.pt").extra["step"] == 3
+
+
+def test_train_function_returns_the_checkpoint(tiny_train_data, tmp_path):
+    path = train(_config(tiny_train_data, tmp_path, monocular_steps=1, preset="gpocc"))
+    assert path == tmp_path / "model.pt" and load_checkpoint(path).config.fusion == "none"
