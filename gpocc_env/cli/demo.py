@@ -79,7 +79,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     p.add_argument("--steps", type=int, default=250, help="episode length (default 250)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--mapper", default="oracle", help="'oracle' (default) or 'none'")
+    p.add_argument(
+        "--mapper",
+        default="oracle",
+        help="'oracle' (default), 'gpocc' (the bundled GPOcc++ checkpoint) or 'none'",
+    )
     p.add_argument("--size", type=int, default=128, help="camera image side, pixels (default 128)")
     p.add_argument("--cameras", type=int, default=1, help="cameras in the rig (4 = the paper's multi-view)")
     p.add_argument(

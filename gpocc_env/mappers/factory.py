@@ -16,7 +16,8 @@ def make_mapper(spec: MapperName | Mapper | None, **kwargs: Any) -> Mapper | Non
 
     Args:
         spec: ``"oracle"`` (:class:`OracleMapper`, kwargs go to it), ``"gpocc"`` (the learned GPOcc++
-            mapper of the perception package; kwargs: ``checkpoint`` path, then whatever its
+            mapper of the perception package; kwargs: ``checkpoint`` path (default: the bundled
+            ``assets/checkpoints/gpocc_pp.pt``), then whatever its
             ``from_checkpoint`` accepts), an object implementing :class:`Mapper` (returned as is), or
             None (no perception: the env then offers no ``map`` / ``occupancy`` observation).
         **kwargs: Constructor arguments of the named mapper.
@@ -42,8 +43,10 @@ def make_mapper(spec: MapperName | Mapper | None, **kwargs: Any) -> Mapper | Non
 
 
 def _make_gpocc(checkpoint: str | None = None, **kwargs: Any) -> Mapper:
-    if checkpoint is None:
-        raise ValueError("make_mapper('gpocc'): pass checkpoint=<path to a GPOcc++ checkpoint>")
+    if checkpoint is None:  # the GPOcc++ checkpoint shipped in assets/ (README, "Measured figures")
+        from assets import asset_path
+
+        checkpoint = str(asset_path("checkpoints", "gpocc_pp.pt"))
     try:
         from perception.mapping.gpocc_mapper import GPOccMapper
     except ImportError as err:  # the perception package is optional for env users
