@@ -134,8 +134,9 @@ def test_make_mapper(monkeypatch):
     assert make_mapper(m) is m
     with pytest.raises(ValueError, match=r"unknown mapper 'occ'.*oracle"):
         make_mapper("occ")
-    with pytest.raises(ValueError, match="checkpoint"):
-        make_mapper("gpocc")
+    from perception.mapping.gpocc_mapper import GPOccMapper
+
+    assert isinstance(make_mapper("gpocc"), GPOccMapper)  # no checkpoint given: the bundled one
     monkeypatch.setitem(sys.modules, "perception.mapping.gpocc_mapper", None)  # import now fails
     with pytest.raises(ImportError, match="GPOccMapper"):
         make_mapper("gpocc", checkpoint="x.pt")
