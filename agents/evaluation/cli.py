@@ -1,0 +1,73 @@
+"""``python -m agents.evaluation.cli``: scripted-walk occupancy evaluation (thin over :func:`run_scripted_eval`).
+
+Examples:
+    python -m agents.evaluation.cli --agents random forward_turn frontier --episodes 3 --steps 500
+    python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/model.zip --mapper gpocc \\
+        --mapper-checkpoint assets/checkpoints/gpocc_pp.pt --videos 1 --output-dir outputs/eval_gpocc
+
+Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
+per agent), ``results.json`` and, with ``--videos N``, GIFs of the first N episodes of each agent.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+
+from agents.evaluation.report import markdown_report, write_outputs
+from agents.evaluation.runner import EvalConfig, run_scripted_eval
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument(
+        "--agents",
+        nargs="+",
+        default=["random", "forward_turn", "frontier"],
+        help="random, forward_turn, frontier, ppo:<model.zip> or <label>=<model.zip>",
+    )
+    p.add_argument("--split", default="val", choices=["train", "val", "test"])
+    p.add_argument("--scenes", type=int, default=3, help="scenes of the pool")
+    p.add_argument("--first-scene", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--mapper", default="oracle", choices=["oracle", "gpocc"])
+    p.add_argument("--mapper-checkpoint", help="GPOcc++ checkpoint (default assets/checkpoints/gpocc_pp.pt)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--image-size", type=int, default=64)
+    p.add_argument("--metric-every", type=int, default=50)
+    p.add_argument(
+        "--deterministic", action="store_true", help="saved policies take their most likely action"
+    )
+    p.add_argument("--videos", type=int, default=0, help="record the first N episodes of each agent")
+    p.add_argument("--output-dir", default="outputs/eval")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    args = build_parser().parse_args(argv)
+    config = EvalConfig(
+        split=args.split,
+        scenes=args.scenes,
+        first_scene=args.first_scene,
+        episodes=args.episodes,
+        steps=args.steps,
+        mapper=args.mapper,
+        mapper_checkpoint=args.mapper_checkpoint,
+        seed=args.seed,
+        image_size=args.image_size,
+        metric_every=args.metric_every,
+        deterministic_policies=args.deterministic,
+        video_episodes=args.videos,
+        output_dir=args.output_dir,
+    )
+    results = run_scripted_eval(args.agents, config)
+    paths = write_outputs(results)
+    print(markdown_report(results))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,136 @@
+"""Reports of an evaluation: Markdown tables (a summary row per agent, then each agent's episodes) and
+a plot of coverage (m^2, ratio) and IoU against steps with one mean curve (and a +/- std band) per agent.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from agents.evaluation.runner import EvalResults
+
+
+def _mean_std(values: list[float]) -> str:
+    v = np.asarray([x for x in values if not math.isnan(x)], dtype=np.float64)
+    if v.size == 0:
+        return "n/a"
+    return f"{v.mean():.3f} ± {v.std():.3f}"
+
+
+def _at(curve: list[float], step: int) -> float:
+    return curve[min(step, len(curve) - 1)]
+
+
+def summary_rows(results: EvalResults) -> list[dict[str, str]]:
+    """One row per agent: coverage at 1/5, 1/2 and the end of the episode, its mean over steps, collisions, IoU, mIoU."""
+    steps = results.config.steps
+    marks = sorted({max(1, steps // 5), max(1, steps // 2)})
+    rows = []
+    for agent in results.agents:
+        recs = results.by_agent(agent)
+        row = {"agent": agent, "episodes": str(len(recs))}
+        for m in marks:
+            row[f"area m² @{m}"] = _mean_std([_at(r.area_m2, m) for r in recs])
+        row[f"area m² @{steps}"] = _mean_std([r.area_m2[-1] for r in recs])
+        row[f"ratio @{steps}"] = _mean_std([r.ratio[-1] for r in recs])
+        row["mean ratio over steps"] = _mean_std([float(np.mean(r.ratio)) for r in recs])
+        row["collisions"] = _mean_std([float(r.collisions) for r in recs])
+        row["IoU"] = _mean_std([r.final_iou for r in recs])
+        row["mIoU"] = _mean_std([r.final_miou for r in recs])
+        rows.append(row)
+    return rows
+
+
+def _table(rows: list[dict[str, str]]) -> str:
+    if not rows:
+        return ""
+    head = list(rows[0])
+    lines = ["| " + " | ".join(head) + " |", "| " + " | ".join("---" for _ in head) + " |"]
+    lines += ["| " + " | ".join(row[h] for h in head) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation") -> str:
+    """The summary table, then one table of episodes per agent (mean ± std over episodes)."""
+    c = results.config
+    out = [
+        f"## {title}",
+        "",
+        f"Split `{c.split}` (scenes {c.first_scene}..{c.first_scene + c.scenes - 1}), {c.episodes} episode(s) of "
+        f"{c.steps} steps per agent, mapper `{c.mapper}`, {c.image_size} px images, seed {c.seed}. "
+        "Coverage = explored navigable floor (Active Neural SLAM); IoU / mIoU of the mapper on the observed "
+        "voxels at the end of the episode (embodied protocol). Mean ± std over episodes.",
+        "",
+        _table(summary_rows(results)),
+    ]
+    for agent in results.agents:
+        rows = [
+            {
+                "episode": str(r.episode),
+                "scene": r.scene,
+                "seed": str(r.seed),
+                "area m²": f"{r.area_m2[-1]:.2f}",
+                "ratio": f"{r.ratio[-1]:.3f}",
+                "collisions": str(r.collisions),
+                "IoU": f"{r.final_iou:.3f}",
+                "mIoU": f"{r.final_miou:.3f}",
+                "seconds": f"{r.seconds:.0f}",
+            }
+            for r in results.by_agent(agent)
+        ]
+        out += ["", f"### {agent}", "", _table(rows)]
+    return "\n".join(out) + "\n"
+
+
+def plot_curves(results: EvalResults, path: str | Path) -> Path:
+    """Coverage m², coverage ratio and IoU against steps, a mean curve and ±std band per agent."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    has_iou = any(r.iou for r in results.records)
+    fig, axes = plt.subplots(1, 3 if has_iou else 2, figsize=(15 if has_iou else 10, 4))
+    for agent in results.agents:
+        for ax, key, label in (
+            (axes[0], "area_m2", "explored area (m²)"),
+            (axes[1], "ratio", "explored ratio"),
+        ):
+            curve = results.curve(agent, key)
+            mean, std = curve.mean(axis=0), curve.std(axis=0)
+            steps = np.arange(curve.shape[1])
+            ax.plot(steps, mean, label=agent)
+            ax.fill_between(steps, mean - std, mean + std, alpha=0.2)
+            ax.set_xlabel("step")
+            ax.set_ylabel(label)
+        if has_iou:
+            recs = [r for r in results.by_agent(agent) if r.iou]
+            n = min(len(r.iou) for r in recs)
+            iou = np.array([r.iou[:n] for r in recs])
+            axes[2].plot(recs[0].metric_steps[:n], iou.mean(axis=0), marker="o", label=agent)
+            axes[2].set_xlabel("step")
+            axes[2].set_ylabel("IoU (observed voxels)")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        ax.legend()
+    c = results.config
+    fig.suptitle(f"{c.split} split, mapper {c.mapper}, {c.episodes} episode(s) per agent")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def write_outputs(results: EvalResults, output_dir: str | Path | None = None) -> dict[str, Path]:
+    """``report.md``, ``coverage.png`` and ``results.json`` in ``output_dir`` (default the config's)."""
+    out = Path(output_dir or results.config.output_dir or "outputs/eval")
+    out.mkdir(parents=True, exist_ok=True)
+    paths = {"report": out / "report.md", "plot": out / "coverage.png", "json": out / "results.json"}
+    paths["report"].write_text(markdown_report(results))
+    plot_curves(results, paths["plot"])
+    results.save_json(paths["json"])
+    return paths

@@ -1,0 +1,147 @@
+"""Typed configuration of SB3 training: the algorithm, its hyper-parameters, the env, scenes and logging.
+
+Default hyper-parameters (PPO, chosen for a CPU budget of tens of thousands of steps on 64 px images):
+
+| name | value | why |
+| --- | --- | --- |
+| ``n_steps`` | 256 per worker | short rollouts: many updates within a small budget |
+| ``batch_size`` | 64 | |
+| ``n_epochs`` | 10 | SB3 default; several passes make the most of few, slow env steps |
+| ``learning_rate`` | 3e-4 | SB3 / Atari default |
+| ``gamma`` | 0.99 | coverage gains arrive within tens of steps |
+| ``gae_lambda`` | 0.95 | |
+| ``clip_range`` | 0.2 | |
+| ``ent_coef`` | 0.01 | keeps the 3-way action distribution from collapsing early |
+| ``vf_coef`` / ``max_grad_norm`` | 0.5 / 0.5 | SB3 defaults |
+
+Another algorithm by name (``algo="A2C"``, ``"DQN"``, ...) starts from SB3's own defaults; ``algo_kwargs``
+replaces any of them.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+from agents.env_factory import EnvSpec, ScenePoolSpec
+from agents.sb3.features import FeaturesConfig
+from gpocc_env.agent.config import StrictConfig
+
+PPO_DEFAULTS: dict[str, Any] = {
+    "n_steps": 256,
+    "batch_size": 64,
+    "n_epochs": 10,
+    "learning_rate": 3e-4,
+    "gamma": 0.99,
+    "gae_lambda": 0.95,
+    "clip_range": 0.2,
+    "ent_coef": 0.01,
+    "vf_coef": 0.5,
+    "max_grad_norm": 0.5,
+}
+ALGO_DEFAULTS: dict[str, dict[str, Any]] = {"PPO": PPO_DEFAULTS}
+VecEnvKind = Literal["subproc", "dummy"]
+CONFIG_FILE = "train_config.json"
+
+
+@dataclass(frozen=True)
+class TrainConfig(StrictConfig):
+    """One training run.
+
+    Attributes:
+        algo: Name of a stable-baselines3 algorithm (``PPO``, ``A2C``, ``DQN``, ...); it must support
+            ``Dict`` observations and the env's ``Discrete`` actions.
+        total_timesteps: Env steps to train for (all workers together).
+        time_limit_s: Stop (and save) once training has run this long, seconds; None: no limit.
+        env: The env (images, observation keys, mapper, reward preset, episode length).
+        train_scenes: Procedural training scenes (shared out among the workers).
+        eval_scenes: Held-out scenes of :class:`~stable_baselines3.common.callbacks.EvalCallback`.
+        n_envs: Parallel workers.
+        vec_env: ``"subproc"`` (``SubprocVecEnv``) or ``"dummy"`` (in-process; always for one worker).
+        seed: Seeds the algorithm, the envs and the scene draws.
+        output_dir: Run folder: ``model.zip``, ``checkpoints/``, ``best/``, ``tb/``, ``monitor/``, the config.
+        resume: A saved model (``.zip``) to continue from (its timestep counter continues).
+        eval_freq: Env steps between evaluations (0: no evaluation).
+        eval_episodes: Episodes per evaluation.
+        eval_episode_steps: Episode length of the evaluation env.
+        checkpoint_freq: Env steps between checkpoints (0: none).
+        algo_kwargs: Replaces entries of the algorithm's defaults (:data:`ALGO_DEFAULTS`).
+        features: Widths of :class:`~agents.sb3.features.ExploreFeaturesExtractor`.
+        device: Torch device of the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
+        torch_threads: ``torch.set_num_threads`` for the learner process; None leaves torch's default.
+            One thread is fastest for batch-1 rollout inference on a busy CPU (more threads spin-wait).
+        tensorboard: Log to ``output_dir/tb``.
+        progress_bar: Show SB3's progress bar.
+    """
+
+    algo: str = "PPO"
+    total_timesteps: int = 30_000
+    time_limit_s: float | None = None
+    env: EnvSpec = field(default_factory=lambda: EnvSpec(max_episode_steps=250))
+    train_scenes: ScenePoolSpec = field(default_factory=lambda: ScenePoolSpec(split="train", count=8))
+    eval_scenes: ScenePoolSpec = field(default_factory=lambda: ScenePoolSpec(split="val", count=2))
+    n_envs: int = 2
+    vec_env: VecEnvKind = "subproc"
+    seed: int = 0
+    output_dir: str = "runs/ppo"
+    resume: str | None = None
+    eval_freq: int = 10_000
+    eval_episodes: int = 2
+    eval_episode_steps: int = 250
+    checkpoint_freq: int = 5_000
+    algo_kwargs: Mapping[str, Any] | None = None
+    features: FeaturesConfig = field(default_factory=FeaturesConfig)
+    device: str = "cpu"
+    torch_threads: int | None = 1
+    tensorboard: bool = True
+    progress_bar: bool = False
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.algo, str) or not self.algo:
+            raise ValueError(f"TrainConfig.algo must be an SB3 algorithm name, got {self.algo!r}")
+        for name in ("total_timesteps", "n_envs", "eval_episodes", "eval_episode_steps"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v > 0):
+                raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
+        for name in ("eval_freq", "checkpoint_freq"):
+            v = getattr(self, name)
+            if not (isinstance(v, int) and v >= 0):
+                raise ValueError(f"TrainConfig.{name} must be an int >= 0, got {v!r}")
+        if self.time_limit_s is not None and not self.time_limit_s > 0:
+            raise ValueError(f"TrainConfig.time_limit_s must be positive or None, got {self.time_limit_s!r}")
+        if self.torch_threads is not None and not (
+            isinstance(self.torch_threads, int) and self.torch_threads > 0
+        ):
+            raise ValueError(
+                f"TrainConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
+            )
+        if self.vec_env not in ("subproc", "dummy"):
+            raise ValueError(f"TrainConfig.vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
+        if self.algo_kwargs is not None and not isinstance(self.algo_kwargs, Mapping):
+            raise TypeError(
+                f"TrainConfig.algo_kwargs must be a mapping or None, got {type(self.algo_kwargs)}"
+            )
+        if self.resume is not None and not Path(self.resume).is_file():
+            raise FileNotFoundError(f"TrainConfig.resume: no saved model at {self.resume!r}")
+
+    def hyperparameters(self) -> dict[str, Any]:
+        """The algorithm's keyword arguments: its defaults here, then ``algo_kwargs``."""
+        params = dict(ALGO_DEFAULTS.get(self.algo, {}))
+        params.update(dict(self.algo_kwargs or {}))
+        return params
+
+    def save_json(self, path: str | Path) -> None:
+        data = self.to_dict()
+        data["algo_kwargs"] = dict(self.algo_kwargs or {})
+        Path(path).write_text(json.dumps(data, indent=2, default=list))
+
+    @classmethod
+    def load_json(cls, path: str | Path) -> TrainConfig:
+        """The config a run saved (``output_dir/train_config.json``)."""
+        data = json.loads(Path(path).read_text())
+        data["env"]["observation_keys"] = tuple(data["env"]["observation_keys"])
+        data["resume"] = None  # the resumed-from file need not exist any more
+        return cls.from_dict(data)

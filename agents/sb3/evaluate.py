@@ -1,0 +1,82 @@
+"""Evaluate a saved SB3 policy through the same scripted-walk evaluation as the scripted agents.
+
+``python -m agents.sb3.evaluate runs/ppo/model.zip --episodes 3 --steps 500 [--compare random frontier]``
+runs the policy (and optionally scripted agents from the same starts) on held-out scenes with the
+image size the policy was trained on, and writes the evaluation's table, plot and JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+from dataclasses import replace
+from pathlib import Path
+
+from agents.evaluation.report import markdown_report, write_outputs
+from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.sb3.policy_agent import PolicyAgent
+
+
+def evaluate_saved_policy(
+    model_path: str | Path,
+    config: EvalConfig | None = None,
+    compare: tuple[str, ...] = (),
+    label: str = "policy",
+) -> EvalResults:
+    """Run the policy at ``model_path`` (and the scripted agents in ``compare``) through :func:`run_scripted_eval`.
+
+    The evaluation's image size is taken from the run's ``train_config.json`` when it is there.
+    """
+    agent = PolicyAgent.load(
+        model_path, deterministic=bool(config and config.deterministic_policies), name=label
+    )
+    config = config or EvalConfig()
+    if agent.train_config is not None:
+        config = replace(config, image_size=agent.train_config.env.image_size)
+    from agents.evaluation.runner import resolve_agents
+
+    factories = resolve_agents(list(compare)) if compare else {}
+    factories[label] = lambda seed: agent
+    return run_scripted_eval(factories, config)
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("model", type=Path, help="a saved model .zip")
+    p.add_argument("--compare", nargs="*", default=[], help="scripted agents to run from the same starts")
+    p.add_argument("--label", default="policy")
+    p.add_argument("--split", default="val", choices=["train", "val", "test"])
+    p.add_argument("--scenes", type=int, default=3)
+    p.add_argument("--first-scene", type=int, default=0)
+    p.add_argument("--episodes", type=int, default=3)
+    p.add_argument("--steps", type=int, default=500)
+    p.add_argument("--mapper", default="oracle", choices=["oracle", "gpocc"])
+    p.add_argument("--mapper-checkpoint")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--deterministic", action="store_true")
+    p.add_argument("--videos", type=int, default=0)
+    p.add_argument("--output-dir", default="outputs/eval_policy")
+    args = p.parse_args(argv)
+    config = EvalConfig(
+        split=args.split,
+        scenes=args.scenes,
+        first_scene=args.first_scene,
+        episodes=args.episodes,
+        steps=args.steps,
+        mapper=args.mapper,
+        mapper_checkpoint=args.mapper_checkpoint,
+        seed=args.seed,
+        deterministic_policies=args.deterministic,
+        video_episodes=args.videos,
+        output_dir=args.output_dir,
+    )
+    results = evaluate_saved_policy(args.model, config, tuple(args.compare), args.label)
+    paths = write_outputs(results)
+    print(markdown_report(results))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

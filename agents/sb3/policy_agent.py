@@ -1,0 +1,80 @@
+"""A saved SB3 policy behind the scripted-agent protocol, so that it runs through the same evaluation."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from agents.sb3.config import CONFIG_FILE, TrainConfig
+from agents.scripted.base import Observation, ScriptedAgent
+
+
+class PolicyAgent(ScriptedAgent):
+    """Acts with ``model.predict`` on the keys the policy was trained on (``rgb`` made channel-first).
+
+    Args:
+        model: A loaded SB3 model (``PPO.load(...)``).
+        deterministic: Take the most likely action (else sample).
+        name: Label of the agent in reports.
+        train_config: The run's config, when known (its env spec says what the policy expects).
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        deterministic: bool = True,
+        name: str = "ppo",
+        train_config: TrainConfig | None = None,
+    ) -> None:
+        super().__init__(None)
+        self.model = model
+        self.deterministic = deterministic
+        self.name = name  # type: ignore[misc]
+        self.train_config = train_config
+        self.space = model.observation_space.spaces
+
+    @classmethod
+    def load(cls, path: str | Path, deterministic: bool = True, name: str = "ppo") -> PolicyAgent:
+        """Load ``path`` (a ``.zip``); its run's ``train_config.json`` is read from the same or the parent folder."""
+        from agents.sb3.train import algorithm_class
+
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"PolicyAgent.load: no saved model at {path}")
+        config = None
+        for folder in (path.parent, path.parent.parent):
+            if (folder / CONFIG_FILE).is_file():
+                config = TrainConfig.load_json(folder / CONFIG_FILE)
+                break
+        algo = config.algo if config is not None else "PPO"
+        model = algorithm_class(algo).load(str(path), device="cpu")
+        return cls(model, deterministic, name, config)
+
+    def _policy_obs(self, observation: Observation) -> dict[str, np.ndarray]:
+        out = {}
+        for key, space in self.space.items():
+            if key not in observation:
+                raise KeyError(
+                    f"PolicyAgent {self.name!r}: the policy needs observation key {key!r}; the env returns "
+                    f"{sorted(observation)} (build the env from the run's EnvSpec)"
+                )
+            x = np.asarray(observation[key])
+            if x.shape != space.shape and x.ndim == 3:
+                for axes in ((2, 0, 1), (1, 2, 0)):  # [H, W, C] -> [C, H, W] and back, as in training
+                    if tuple(x.shape[a] for a in axes) == space.shape:
+                        x = np.ascontiguousarray(np.transpose(x, axes))
+                        break
+            if x.shape != space.shape:
+                raise ValueError(
+                    f"PolicyAgent {self.name!r}: observation {key!r} has shape {x.shape}, the policy expects "
+                    f"{space.shape} (same image size / map size as in training)"
+                )
+            out[key] = x
+        return out
+
+    def act(self, observation: Observation, info: Mapping[str, Any]) -> int:
+        action, _ = self.model.predict(self._policy_obs(observation), deterministic=self.deterministic)
+        return int(np.asarray(action).reshape(-1)[0])

@@ -1,0 +1,61 @@
+"""Forward until blocked, then turn: the classic bump-and-turn explorer."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from agents.scripted.base import FORWARD, TURN_LEFT, TURN_RIGHT, Observation, ScriptedAgent
+from gpocc_env.agent.config import StrictConfig
+
+
+@dataclass(frozen=True)
+class ForwardTurnConfig(StrictConfig):
+    """Attributes:
+    min_turns: Fewest turn steps after a collision.
+    max_turns: Most turn steps after a collision (6 x 30 deg = about-face).
+    """
+
+    min_turns: int = 1
+    max_turns: int = 6
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.min_turns, int) and isinstance(self.max_turns, int)):
+            raise TypeError("ForwardTurnConfig: min_turns and max_turns must be ints")
+        if not 1 <= self.min_turns <= self.max_turns:
+            raise ValueError(
+                f"ForwardTurnConfig: need 1 <= min_turns <= max_turns, got {self.min_turns}, {self.max_turns}"
+            )
+
+
+class ForwardTurnAgent(ScriptedAgent):
+    """Moves forward; when ``info["collided"]`` says the last move was blocked, turns a random number
+    of steps (``min_turns .. max_turns``) in a random direction, then goes forward again.
+
+    Args:
+        config: Turn counts.
+        seed: Seeds the turn draws.
+    """
+
+    name = "forward_turn"
+
+    def __init__(self, config: ForwardTurnConfig | None = None, seed: int | None = None) -> None:
+        super().__init__(seed)
+        self.config = config or ForwardTurnConfig()
+        self._turns_left = 0
+        self._turn = TURN_LEFT
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self._turns_left = 0
+
+    def act(self, observation: Observation, info: Mapping[str, Any]) -> int:
+        if self._turns_left == 0 and bool(info.get("collided", False)):
+            c = self.config
+            self._turns_left = int(self.rng.integers(c.min_turns, c.max_turns + 1))
+            self._turn = TURN_LEFT if self.rng.random() < 0.5 else TURN_RIGHT
+        if self._turns_left > 0:
+            self._turns_left -= 1
+            return self._turn
+        return FORWARD

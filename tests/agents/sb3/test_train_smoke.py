@@ -1,0 +1,81 @@
+"""A PPO smoke run of a few hundred steps trains, saves, resumes, loads and evaluates (one test: training is the cost)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from agents.env_factory import EnvSpec, ScenePoolSpec
+from agents.evaluation import EvalConfig, run_scripted_eval
+from agents.sb3.config import TrainConfig
+from agents.sb3.policy_agent import PolicyAgent
+from agents.sb3.train import algorithm_class, train_policy
+
+
+def _config(tmp_path, **changes) -> TrainConfig:
+    base = TrainConfig(
+        total_timesteps=128,
+        env=EnvSpec(image_size=32, max_episode_steps=48),
+        train_scenes=ScenePoolSpec(split="val", count=1, first=1),
+        eval_scenes=ScenePoolSpec(split="val", count=1, first=1),
+        n_envs=1,
+        eval_freq=64,
+        eval_episodes=1,
+        eval_episode_steps=8,
+        checkpoint_freq=64,
+        output_dir=str(tmp_path / "run"),
+        algo_kwargs={"n_steps": 64, "batch_size": 32, "n_epochs": 2},
+        tensorboard=True,
+    )
+    return base.replace(**changes)
+
+
+def test_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path):
+    config = _config(tmp_path)
+    result = train_policy(config)
+    run = tmp_path / "run"
+    assert result.model_path.is_file() and result.timesteps == 128
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "model_128_steps.zip",
+        "model_64_steps.zip",
+    ]
+    assert (run / "best" / "best_model.zip").is_file()
+    assert any((run / "tb").rglob("events.out.tfevents*"))
+    assert json.loads((run / "summary.json").read_text())["trained_steps"] == 128
+    assert TrainConfig.load_json(run / "train_config.json").env == config.env
+
+    first = algorithm_class("PPO").load(str(result.model_path))
+    before = [p.detach().clone() for p in first.policy.parameters()]
+    resumed = train_policy(config.replace(resume=str(result.model_path), total_timesteps=64, eval_freq=0))
+    assert resumed.timesteps == 192
+    after = algorithm_class("PPO").load(str(resumed.model_path)).policy.parameters()
+    assert any(not np.allclose(a.detach().numpy(), b.numpy()) for a, b in zip(after, before, strict=True))
+
+    agent = PolicyAgent.load(resumed.model_path)
+    assert agent.train_config is not None and agent.train_config.env.image_size == 32
+    results = run_scripted_eval(
+        {"ppo": lambda seed: agent},
+        EvalConfig(scenes=1, first_scene=1, episodes=1, steps=6, image_size=32, metric_every=0),
+    )
+    (rec,) = results.records
+    assert len(rec.area_m2) == 7 and rec.area_m2[-1] >= rec.area_m2[0]
+    assert 0.0 <= rec.final_iou <= 1.0
+
+    # A policy trained on 32 px images refuses 64 px ones with a clear message.
+    obs = {k: np.zeros(s.shape, s.dtype) for k, s in agent.space.items()}
+    obs["rgb"] = np.zeros((64, 64, 3), np.uint8)
+    with pytest.raises(ValueError, match="image size"):
+        agent.act(obs, {})
+
+
+def test_unknown_algorithm_and_bad_config_are_errors(tmp_path):
+    with pytest.raises(ValueError, match="unknown stable-baselines3 algorithm"):
+        algorithm_class("NotAnAlgo")
+    with pytest.raises(ValueError, match="total_timesteps"):
+        TrainConfig(total_timesteps=0)
+    with pytest.raises(ValueError, match="unknown key"):
+        TrainConfig.from_dict({"n_env": 2})
+    with pytest.raises(FileNotFoundError, match="resume"):
+        TrainConfig(resume=str(tmp_path / "missing.zip"))
