@@ -8,16 +8,7 @@ import torch
 from perception.checkpoints import save_checkpoint
 from perception.data import DatasetConfig, build_dataset
 from perception.models import GPOccModel, preset
-
-TINY_MODEL = {
-    "feature_dim": 16,
-    "backbone_widths": (8, 8, 16, 16),
-    "head_hidden": 16,
-    "num_anchors": 2,
-    "fusion_heads": 2,
-    "fusion_blocks": 1,
-    "cache_window": 4,
-}
+from tests.perception.tiny_model import TINY_MODEL
 
 
 @pytest.fixture(scope="session")

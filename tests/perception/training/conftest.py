@@ -6,16 +6,6 @@ import pytest
 
 from perception.data import DatasetConfig, build_dataset
 
-TINY_MODEL = {
-    "feature_dim": 16,
-    "backbone_widths": (8, 8, 16, 16),
-    "head_hidden": 16,
-    "num_anchors": 2,
-    "fusion_heads": 2,
-    "fusion_blocks": 1,
-    "cache_window": 4,
-}
-
 
 @pytest.fixture(scope="session")
 def tiny_train_data(tmp_path_factory):

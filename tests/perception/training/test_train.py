@@ -13,7 +13,7 @@ from perception.checkpoints import load_checkpoint
 from perception.data import FrameDataset
 from perception.training import TrainConfig, Trainer, TrainStateError, train
 from perception.training.loop import TrainingStep, _collate
-from tests.perception.training.conftest import TINY_MODEL
+from tests.perception.tiny_model import TINY_MODEL
 
 
 def _config(data, out, **changes) -> TrainConfig:
