@@ -18,14 +18,8 @@ from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import EvalConfig, run_scripted_eval
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument(
-        "--agents",
-        nargs="+",
-        default=["random", "forward_turn", "frontier"],
-        help="random, forward_turn, frontier, ppo:<model.zip> or <label>=<model.zip>",
-    )
+def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
+    """The evaluation options shared by this CLI and ``python -m agents.sb3.evaluate`` (:class:`EvalConfig`)."""
     p.add_argument("--split", default="val", choices=["train", "val", "test"])
     p.add_argument("--scenes", type=int, default=3, help="scenes of the pool")
     p.add_argument("--first-scene", type=int, default=0)
@@ -40,14 +34,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--deterministic", action="store_true", help="saved policies take their most likely action"
     )
     p.add_argument("--videos", type=int, default=0, help="record the first N episodes of each agent")
-    p.add_argument("--output-dir", default="outputs/eval")
-    return p
+    p.add_argument("--output-dir", default=output_dir)
 
 
-def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    args = build_parser().parse_args(argv)
-    config = EvalConfig(
+def eval_config_from_args(args: argparse.Namespace) -> EvalConfig:
+    """The :class:`EvalConfig` of options added by :func:`add_eval_arguments`."""
+    return EvalConfig(
         split=args.split,
         scenes=args.scenes,
         first_scene=args.first_scene,
@@ -62,6 +54,24 @@ def main(argv: list[str] | None = None) -> int:
         video_episodes=args.videos,
         output_dir=args.output_dir,
     )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument(
+        "--agents",
+        nargs="+",
+        default=["random", "forward_turn", "frontier"],
+        help="random, forward_turn, frontier, ppo:<model.zip> or <label>=<model.zip>",
+    )
+    add_eval_arguments(p, output_dir="outputs/eval")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    args = build_parser().parse_args(argv)
+    config = eval_config_from_args(args)
     results = run_scripted_eval(args.agents, config)
     paths = write_outputs(results)
     print(markdown_report(results))

@@ -12,6 +12,7 @@ import logging
 from dataclasses import replace
 from pathlib import Path
 
+from agents.evaluation.cli import add_eval_arguments, eval_config_from_args
 from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 from agents.sb3.policy_agent import PolicyAgent
@@ -46,31 +47,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("model", type=Path, help="a saved model .zip")
     p.add_argument("--compare", nargs="*", default=[], help="scripted agents to run from the same starts")
     p.add_argument("--label", default="policy")
-    p.add_argument("--split", default="val", choices=["train", "val", "test"])
-    p.add_argument("--scenes", type=int, default=3)
-    p.add_argument("--first-scene", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--mapper", default="oracle", choices=["oracle", "gpocc"])
-    p.add_argument("--mapper-checkpoint")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--deterministic", action="store_true")
-    p.add_argument("--videos", type=int, default=0)
-    p.add_argument("--output-dir", default="outputs/eval_policy")
+    add_eval_arguments(p, output_dir="outputs/eval_policy")
     args = p.parse_args(argv)
-    config = EvalConfig(
-        split=args.split,
-        scenes=args.scenes,
-        first_scene=args.first_scene,
-        episodes=args.episodes,
-        steps=args.steps,
-        mapper=args.mapper,
-        mapper_checkpoint=args.mapper_checkpoint,
-        seed=args.seed,
-        deterministic_policies=args.deterministic,
-        video_episodes=args.videos,
-        output_dir=args.output_dir,
-    )
+    config = eval_config_from_args(args)
     results = evaluate_saved_policy(args.model, config, tuple(args.compare), args.label)
     paths = write_outputs(results)
     print(markdown_report(results))
