@@ -16,6 +16,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from gpocc_env.core.config import check_known_keys
+
 VOXEL_SIZE: float = 0.08
 LOCAL_GRID_SHAPE: tuple[int, int, int] = (60, 60, 36)
 
@@ -130,9 +132,7 @@ class VoxelGridSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> VoxelGridSpec:
-        unknown = set(d) - {"origin", "voxel_size", "shape", "rotation"}
-        if unknown:
-            raise ValueError(f"VoxelGridSpec.from_dict: unknown keys {sorted(unknown)}")
+        check_known_keys(cls, d)
         return cls(
             np.asarray(d["origin"]),
             d["voxel_size"],

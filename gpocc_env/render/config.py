@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from typing import Any, Literal
 
 from gpocc_env.core.camera import CameraIntrinsics
+from gpocc_env.core.config import check_known_keys
 
 RenderPlatform = Literal["egl", "osmesa"]
 LightingMode = Literal["baked", "headlight"]
@@ -101,12 +101,7 @@ class RenderConfig:
 
         ``intrinsics`` may be a dict with ``fx, fy, cx, cy, width, height``.
         """
-        names = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - names
-        if unknown:
-            raise ValueError(
-                f"RenderConfig.from_dict: unknown keys {sorted(unknown)}; allowed: {sorted(names)}"
-            )
+        check_known_keys(cls, d)
         d = dict(d)
         intr = d.get("intrinsics")
         if isinstance(intr, dict):

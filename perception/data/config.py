@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from gpocc_env.core.config import check_known_keys
 from gpocc_env.scenes import SPLITS
 
 
@@ -107,12 +108,7 @@ class DatasetConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> DatasetConfig:
         """Build from a mapping (a manifest, a CLI); unknown keys are errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(
-                f"DatasetConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}"
-            )
+        check_known_keys(cls, d)
         return cls(**d)
 
     @property

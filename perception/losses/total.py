@@ -14,6 +14,7 @@ from typing import Any
 import torch
 from torch import Tensor
 
+from gpocc_env.core.config import check_known_keys
 from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, focal_loss
 from perception.losses.lovasz import lovasz_softmax
@@ -70,10 +71,7 @@ class LossConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> LossConfig:
         """Build from a mapping; unknown keys are errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"LossConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}")
+        check_known_keys(cls, d)
         return cls(**d)
 
 

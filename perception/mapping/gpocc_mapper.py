@@ -15,7 +15,6 @@ scene-grid voxel containing each region voxel's centre (False outside the scene 
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -26,6 +25,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
+from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from perception.mapping.frustum import frustum_observed_indices
@@ -63,12 +63,7 @@ class GPOccMapperConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
         """Build from a mapping; unknown keys are errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(
-                f"GPOccMapperConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}"
-            )
+        check_known_keys(cls, d)
         kwargs = dict(d)
         if isinstance(kwargs.get("memory"), dict):
             kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])

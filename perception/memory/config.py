@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any, Literal
+
+from gpocc_env.core.config import check_known_keys
 
 MemoryMode = Literal["bounded", "paper"]
 MEMORY_MODES: tuple[str, ...] = ("bounded", "paper")
@@ -53,10 +55,7 @@ class MemoryConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> MemoryConfig:
         """Build from a mapping (e.g. a YAML section); unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"MemoryConfig: unknown keys {sorted(unknown)}; known keys are {sorted(known)}")
+        check_known_keys(cls, d)
         return cls(**d)
 
 

@@ -13,6 +13,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from gpocc_env.core.config import check_known_keys
 from perception.gaussians import DEFAULT_PRUNE_TAU
 from perception.splatting import SplatConfig
 
@@ -146,11 +147,7 @@ class GPOccConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GPOccConfig:
         """Inverse of :meth:`to_dict`; unknown keys are errors naming them."""
-        unknown = set(d) - _field_names()
-        if unknown:
-            raise ValueError(
-                f"GPOccConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(_field_names())}"
-            )
+        check_known_keys(cls, d)
         kwargs = dict(d)
         if "backbone_widths" in kwargs:
             kwargs["backbone_widths"] = tuple(kwargs["backbone_widths"])

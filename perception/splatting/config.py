@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from gpocc_env.core.config import check_known_keys
 
 
 @dataclass(frozen=True)
@@ -42,10 +44,7 @@ class SplatConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> SplatConfig:
         """Build from a mapping (e.g. a YAML section); unknown keys are an error."""
-        known = {f.name for f in fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"SplatConfig: unknown keys {sorted(unknown)}; known keys are {sorted(known)}")
+        check_known_keys(cls, d)
         return cls(**d)
 
 

@@ -12,6 +12,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from gpocc_env.core.config import check_known_keys
 from perception.losses import LossConfig
 from perception.models import PRESETS, GPOccConfig, preset
 
@@ -139,10 +140,7 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
         """Build from a mapping (a JSON file, a saved state); unknown keys are errors."""
-        known = {f.name for f in dataclasses.fields(cls)}
-        unknown = set(d) - known
-        if unknown:
-            raise ValueError(f"TrainConfig.from_dict: unknown keys {sorted(unknown)}; known: {sorted(known)}")
+        check_known_keys(cls, d)
         kwargs = dict(d)
         if isinstance(kwargs.get("loss"), dict):
             kwargs["loss"] = LossConfig.from_dict(kwargs["loss"])

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from typing import Any
+
+from gpocc_env.core.config import check_known_keys
 
 
 def _check_range(name: str, lo_hi: tuple[float, float], minimum: float = 0.0) -> None:
@@ -107,8 +109,5 @@ class GeneratorConfig:
     @classmethod
     def from_dict(cls, values: dict[str, Any]) -> GeneratorConfig:
         """Build a config from a mapping, rejecting unknown keys (lists become tuples)."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ValueError(f"GeneratorConfig: unknown keys {unknown}; valid keys are {sorted(known)}")
+        check_known_keys(cls, values)
         return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
