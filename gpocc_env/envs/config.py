@@ -17,6 +17,7 @@ from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
 from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes.scene import SemanticScene
 
+TraceBackend = Literal["gl", "numpy"]
 ObservationKey = Literal["rgb", "depth", "pose", "map", "occupancy", "coverage"]
 OBSERVATION_KEYS: tuple[str, ...] = ("rgb", "depth", "pose", "map", "occupancy", "coverage")
 MapChannel = Literal["occupied", "explored", "trajectory", "agent"]
@@ -186,6 +187,10 @@ class ExploreConfig(StrictConfig):
         voxel_size: Voxel of the scene grid, metres.
         coverage_cell_m: Cell of the explored-area raster, metres (Active Neural SLAM: 0.05).
         raycast: How the coverage tracker traces each depth frame.
+        trace_backend: Where frames are traced for coverage and the oracle mapper: ``"gl"`` (a compute
+            shader on the frame just drawn, :mod:`gpocc_env.render.voxel_trace`; needs the direct render
+            path and GL 4.3, else it falls back to numpy with a warning) or ``"numpy"`` (the reference,
+            :mod:`gpocc_env.mappers.raycast`). Both give the same map up to float rounding at voxel faces.
         start_clearance_m: Random start poses keep at least this much extra distance from obstacles, metres.
     """
 
@@ -204,6 +209,7 @@ class ExploreConfig(StrictConfig):
     voxel_size: float = VOXEL_SIZE
     coverage_cell_m: float = 0.05
     raycast: RayCastConfig = field(default_factory=RayCastConfig)
+    trace_backend: TraceBackend = "gl"
     start_clearance_m: float = 0.1
 
     def __post_init__(self) -> None:
@@ -224,6 +230,10 @@ class ExploreConfig(StrictConfig):
             )
         if not self.voxel_size > 0 or not self.coverage_cell_m > 0:
             raise ValueError("ExploreConfig: voxel_size and coverage_cell_m must be positive")
+        if self.trace_backend not in ("gl", "numpy"):
+            raise ValueError(
+                f"ExploreConfig.trace_backend must be 'gl' or 'numpy', got {self.trace_backend!r}"
+            )
         if self.start_clearance_m < 0:
             raise ValueError(f"ExploreConfig.start_clearance_m must be >= 0, got {self.start_clearance_m}")
         if isinstance(self.raycast, Mapping):

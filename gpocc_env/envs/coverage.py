@@ -8,12 +8,17 @@
   times the voxel volume.
 
 Both only grow during an episode: the tracker only ever sets cells.
+
+With a GL voxel trace bound (:meth:`CoverageTracker.bind_trace`, the env's default), the same
+quantities live in the trace's buffers: the env traces each frame right after drawing it, and the
+tracker reads two counters per step instead of tracing in numpy.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,6 +26,9 @@ from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from gpocc_env.mappers.raycast import RayCastConfig, cast_frame_cached
 from gpocc_env.scenes.scene import SemanticScene
+
+if TYPE_CHECKING:
+    from gpocc_env.render.voxel_trace import GLVoxelTrace
 
 _BELOW_FLOOR_M = 0.1  # hits are pushed 1 cm into surfaces; keep floor hits in the band
 
@@ -75,13 +83,36 @@ class CoverageTracker:
             )
         self.explored = np.zeros(self.floor.shape, dtype=bool)
         self.observed = np.zeros(scene_grid.num_voxels, dtype=bool)
+        self.trace: GLVoxelTrace | None = None
+
+    def bind_trace(self, trace: GLVoxelTrace | None) -> None:
+        """Keep the coverage in ``trace`` (built from :meth:`trace_floor`), or in numpy again (None)."""
+        if trace is not None and (trace.spec.grid != self.grid or trace.spec.raycast != self.raycast):
+            raise ValueError("CoverageTracker.bind_trace: the trace has another grid or ray-cast config")
+        self.trace = trace
+
+    def trace_floor(self) -> dict[str, object]:
+        """The floor-raster fields of a :class:`~gpocc_env.render.voxel_trace.TraceSpec` for this tracker."""
+        return {
+            "floor_origin": self.origin,
+            "floor_cell": self.cell,
+            "floor_mask": np.asarray(self.floor),
+            "floor_band": self.z_band,
+        }
 
     def reset(self) -> None:
         self.explored[:] = False
         self.observed[:] = False
+        if self.trace is not None:
+            self.trace.reset()
 
     def update(self, frames: Sequence[Frame]) -> None:
-        """Add what the frames saw."""
+        """Add what the frames saw (frames the bound trace already traced are skipped)."""
+        if self.trace is not None:
+            for frame in frames:
+                if frame.traced_by is not self.trace:
+                    self.trace.trace_images(frame.depth, frame.labels, frame.cam_to_world)
+            return
         nx, ny = self.floor.shape
         for frame in frames:
             fv = cast_frame_cached(frame.depth, frame.intrinsics, frame.cam_to_world, self.grid, self.raycast)
@@ -94,12 +125,19 @@ class CoverageTracker:
             self.explored[ij[ok, 0], ij[ok, 1]] = True
 
     def stats(self) -> CoverageStats:
+        if self.trace is not None:
+            observed, explored = self.trace.counts()
+            explored_m2 = explored * self.cell**2
+            observed_m3 = observed * self.grid.voxel_size**3
+            return CoverageStats(explored_m2, min(explored_m2 / self.floor_area_m2, 1.0), observed_m3)
         explored_m2 = float(np.count_nonzero(self.explored & self.floor)) * self.cell**2
         observed_m3 = float(np.count_nonzero(self.observed)) * self.grid.voxel_size**3
         return CoverageStats(explored_m2, min(explored_m2 / self.floor_area_m2, 1.0), observed_m3)
 
     def observed_mask(self) -> np.ndarray:
         """``[X, Y, Z]`` bool view: voxels observed so far this episode (the embodied protocol's mask)."""
+        if self.trace is not None:
+            return self.trace.observed()
         view = self.observed.reshape(self.grid.shape)
         view.flags.writeable = False
         return view

@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -35,8 +35,12 @@ from gpocc_env.envs.rewards import RewardCalculator, binary_iou
 from gpocc_env.envs.scene_source import SceneGroundTruth, SceneSource, scene_ground_truth
 from gpocc_env.envs.topdown import z_band_slice
 from gpocc_env.mappers.factory import make_mapper
+from gpocc_env.mappers.oracle import OracleMapper
 from gpocc_env.mappers.protocol import Frame, occupancy_labels
 from gpocc_env.scenes.scene import SemanticScene
+
+if TYPE_CHECKING:
+    from gpocc_env.render.voxel_trace import GLVoxelTrace
 
 logger = logging.getLogger(__name__)
 
@@ -158,6 +162,7 @@ class ExploreEnv(gym.Env):
         self._composite = CompositeRenderer()
         # Built lazily at the first reset, in the process that steps the env (vector-env workers).
         self._renderer: Any = None
+        self._trace: GLVoxelTrace | None = None
         self._scene: SemanticScene | None = None
         self._gt: SceneGroundTruth | None = None
         self._nav: NavigationGrid | None = None
@@ -261,6 +266,7 @@ class ExploreEnv(gym.Env):
         )
 
     def close(self) -> None:
+        self._unbind_trace()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -271,6 +277,16 @@ class ExploreEnv(gym.Env):
         super().close()
 
     # --- episode setup ------------------------------------------------------------------------
+    def _unbind_trace(self) -> None:
+        """Detach the coverage tracker and the mapper from the trace (before its renderer closes)."""
+        if self._trace is None:
+            return
+        if self._coverage is not None:
+            self._coverage.bind_trace(None)
+        if getattr(self.mapper, "trace", None) is self._trace:
+            self.mapper.bind_trace(None)  # type: ignore[union-attr]
+        self._trace = None
+
     def _setup_scene(self, scene: SemanticScene) -> None:
         """Per-scene state: ground truth, navigation grid, renderer, coverage rasters."""
         from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
@@ -278,6 +294,7 @@ class ExploreEnv(gym.Env):
         cfg = self.config
         self._gt = scene_ground_truth(scene, cfg.voxel_size)
         self._nav = navigation_grid(scene, cfg.agent)
+        self._unbind_trace()
         if self._renderer is not None:
             self._renderer.close()
         cam = cfg.camera
@@ -294,16 +311,42 @@ class ExploreEnv(gym.Env):
             scene, self._gt.grid, cfg.coverage_cell_m, cfg.agent.height, cfg.raycast
         )
         grid = self._gt.grid
-        cell = cfg.observation.map_cell_m
-        shape = tuple(int(s) for s in np.ceil(grid.extent[:2] / cell).astype(np.int64))
-        self._trajectory = TrajectoryRaster(grid.origin[:2], shape, cell)  # type: ignore[arg-type]
         self._band = z_band_slice(
             grid, scene.floor_z + cfg.agent.step_height, scene.floor_z + cfg.agent.height
         )
+        self._trace = self._make_trace() if cfg.trace_backend == "gl" else None
+        cell = cfg.observation.map_cell_m
+        shape = tuple(int(s) for s in np.ceil(grid.extent[:2] / cell).astype(np.int64))
+        self._trajectory = TrajectoryRaster(grid.origin[:2], shape, cell)  # type: ignore[arg-type]
         self._scene = scene
         logger.info(
             "scene %s: grid %s, %.1f m^2 navigable", scene.name, grid.shape, self._nav.navigable_area_m2
         )
+
+    def _make_trace(self) -> GLVoxelTrace | None:
+        """The GL voxel trace for coverage (and the oracle mapper when its settings allow), or None."""
+        from gpocc_env.render.voxel_trace import TraceSpec
+
+        cfg, gt, coverage = self.config, self._gt, self._coverage
+        assert gt is not None and coverage is not None
+        oracle = self.mapper if isinstance(self.mapper, OracleMapper) else None
+        if oracle is not None and oracle.config.raycast != cfg.raycast:
+            logger.info("oracle mapper traces with its own ray-cast config: it stays in numpy")
+            oracle = None
+        source = "none" if oracle is None else oracle.config.label_source
+        spec = TraceSpec(
+            gt.grid,
+            cfg.raycast,
+            column_band=self._band,
+            label_source=source,
+            ground_truth=gt.labels if source == "ground_truth" else None,
+            **coverage.trace_floor(),  # type: ignore[arg-type]
+        )
+        trace = self._renderer.voxel_trace(spec)
+        coverage.bind_trace(trace)
+        if oracle is not None:
+            oracle.bind_trace(trace)
+        return trace
 
     def _start_pose(self, option: Any) -> AgentPose:
         nav = self._nav
@@ -319,16 +362,18 @@ class ExploreEnv(gym.Env):
         """Render every camera of the rig at the current pose."""
         cfg, pose, scene = self.config, self._pose, self._scene
         assert pose is not None and scene is not None
-        modes = (
-            ("rgb", "depth", "labels") if getattr(self.mapper, "needs_labels", False) else ("rgb", "depth")
+        trace = self._trace
+        # The traced oracle reads the label attachment in place: no label read-back then.
+        labels = getattr(self.mapper, "needs_labels", False) and not (
+            trace is not None and getattr(self.mapper, "trace", None) is trace
         )
+        modes = ("rgb", "depth", "labels") if labels else ("rgb", "depth")
         frames = []
         for i, offset in enumerate(cfg.camera.yaw_offsets_rad):
             cam_to_world = pose.camera_pose(scene.floor_z, cfg.agent.camera_height, offset)
-            out = self._renderer.render(cam_to_world, modes=modes)
-            frames.append(
-                Frame(out.rgb, out.depth, self._renderer.intrinsics, cam_to_world, out.labels, i, self._steps)
-            )
+            out = self._renderer.render(cam_to_world, modes=modes, trace=trace)
+            intr = self._renderer.intrinsics
+            frames.append(Frame(out.rgb, out.depth, intr, cam_to_world, out.labels, i, self._steps, trace))
         return frames
 
     def _perceive(self, frames: list[Frame]) -> None:

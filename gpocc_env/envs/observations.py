@@ -104,12 +104,16 @@ class EgocentricMapSampler:
         pose: AgentPose,
     ) -> np.ndarray:
         """``[C, S, S]`` uint8, 255 where the raster is set, 0 elsewhere or outside."""
-        ij = np.floor((self.world_points(pose) - origin) / cell).astype(np.int64)
+        ij = np.floor((self.world_points(pose) - origin) * (1.0 / cell)).astype(np.int64)
         out = np.zeros((len(rasters), self.size * self.size), dtype=np.uint8)
+        shapes = {r.shape for r in rasters}
+        if len(shapes) != 1:
+            raise ValueError(f"EgocentricMapSampler.sample: rasters of different shapes {sorted(shapes)}")
+        nx, ny = shapes.pop()
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+        flat = ij[ok, 0] * ny + ij[ok, 1]  # one gather index for every raster
         for c, r in enumerate(rasters):
-            nx, ny = r.shape
-            ok = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
-            out[c, ok] = np.where(r[ij[ok, 0], ij[ok, 1]], 255, 0)
+            out[c, ok] = (r.reshape(-1)[flat] != 0).view(np.uint8) * np.uint8(255)
         return out.reshape(len(rasters), self.size, self.size)
 
 
@@ -163,9 +167,15 @@ def egocentric_map(
         lo = np.clip(np.floor((pose.xy - reach - grid.origin[:2]) / grid.voxel_size).astype(int), 0, shape2)
         hi = np.clip(np.ceil((pose.xy + reach - grid.origin[:2]) / grid.voxel_size).astype(int), 0, shape2)
         window = (slice(lo[0], max(hi[0], lo[0] + 1)), slice(lo[1], max(hi[1], lo[1] + 1)))
-        occupied, explored = obstacle_and_explored(
-            occupancy_labels(mapper)[window], mapper.observed()[window], band
-        )
+        fast = getattr(mapper, "columns", None)
+        columns = fast(band) if callable(fast) else None  # (occupied, observed) [X, Y] on the scene grid
+        if columns is not None:
+            occupied = columns[0][window]
+            explored = columns[1][window] & ~occupied
+        else:
+            occupied, explored = obstacle_and_explored(
+                occupancy_labels(mapper)[window], mapper.observed()[window], band
+            )
         rasters = {"occupied": occupied, "explored": explored}
         origin = grid.origin[:2] + lo * grid.voxel_size
         for c, img in zip(

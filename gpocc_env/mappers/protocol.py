@@ -34,6 +34,8 @@ class Frame:
             mapper may read it), or None.
         camera_index: Which camera of the rig took the frame (0 for a single camera).
         timestep: Env step at which the frame was taken (0 after reset).
+        traced_by: The env's GL voxel trace (:mod:`gpocc_env.render.voxel_trace`) when it already traced
+            this frame right after drawing it; consumers bound to that trace skip the frame. None: not traced.
     """
 
     rgb: np.ndarray
@@ -43,6 +45,7 @@ class Frame:
     labels: np.ndarray | None = None
     camera_index: int = 0
     timestep: int = 0
+    traced_by: object | None = None
 
 
 @runtime_checkable

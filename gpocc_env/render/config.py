@@ -47,6 +47,9 @@ class RenderConfig:
             Python. Falls back to ``"pyrender"`` with a warning when it cannot be created, and is
             not used with ``lighting="headlight"`` (pyrender's PBR shader). ``"pyrender"``: one
             pyrender pass for colour (4x multisampled) and one ``SEG`` pass for labels.
+        cull_tile_m: The direct pass cuts each batch into square cells of this size (metres, floor
+            plan) and draws only the cells whose box meets the view frustum (:mod:`.culling`; the
+            image is unchanged). None: draw everything.
     """
 
     width: int = 128
@@ -61,8 +64,11 @@ class RenderConfig:
     intrinsics: CameraIntrinsics | None = None
     llvmpipe_threads: int = 0
     backend: RenderBackend = "direct"
+    cull_tile_m: float | None = 2.0
 
     def __post_init__(self) -> None:
+        if self.cull_tile_m is not None and not self.cull_tile_m > 0:
+            raise ValueError(f"RenderConfig.cull_tile_m must be positive or None, got {self.cull_tile_m}")
         if self.intrinsics is None:
             if int(self.width) <= 0 or int(self.height) <= 0:
                 raise ValueError(

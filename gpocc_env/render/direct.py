@@ -6,15 +6,21 @@ llvmpipe. This path keeps pyrender only for the EGL/OSMesa context (:mod:`gl_con
 the merged colour batches itself:
 
 - one program: the vertex shader transforms by a single view-projection uniform; the fragment
-  shader writes the baked colour (times the texture when the batch has one) to attachment 0 and
-  the class id, ``flat``-interpolated, to an ``R8`` attachment 1 (``id / 255`` converts back to the
-  id exactly: unsigned-normalised conversion rounds ``f * 255``);
-- one VAO per batch, uploaded once; an FBO without multisampling (labels must be exact);
-- per frame: one uniform, one draw per batch, ``glReadPixels`` of what was asked for.
+  shader writes the baked colour (times the texture when the batch has one) to the RGB of the
+  ``RGBA8`` attachment 0 and the class id, ``flat``-interpolated, to its alpha (``id / 255``
+  converts back to the id exactly: unsigned-normalised conversion rounds ``f * 255``), and the
+  z-depth in metres to the ``R32F`` attachment 1 (the clip-space ``w``, which is the camera-frame
+  depth; perspective-correct interpolation makes it exact at pixel centres; cleared to 0 = no hit);
+- one VAO per batch, uploaded once, its triangles sorted into floor-plan cells (:mod:`.culling`);
+  an FBO without multisampling (labels must be exact);
+- per frame: one uniform, one ``glMultiDrawArrays`` per batch over the cells in view, one
+  ``glReadPixels`` per attachment asked for.
+  The projection flips y, so GL's first framebuffer row is the image's top row: the read-back is
+  already in image order and the attachments are in the layout :mod:`.voxel_trace` indexes.
 
-The projection is pyrender's ``IntrinsicsCamera.get_projection_matrix`` and the depth linearisation
-is pyrender's ``_read_main_framebuffer`` formula (0 where nothing is hit), so both paths give the
-same depth at pixel centres.
+The projection is pyrender's ``IntrinsicsCamera.get_projection_matrix`` (then y-flipped), so both
+paths sample the same pixel centres; attachments 0 and 1 are textures, which the voxel trace reads
+in place (no read-back) right after the draw.
 """
 
 from __future__ import annotations
@@ -27,6 +33,13 @@ import numpy as np
 
 from gpocc_env.core.camera import CameraIntrinsics
 from gpocc_env.render.config import RenderConfig
+from gpocc_env.render.culling import (
+    ChunkedSoup,
+    boxes_in_frustum,
+    chunk_triangle_soup,
+    frustum_planes,
+    visible_ranges,
+)
 from gpocc_env.render.gl_context import abandon_offscreen, create_offscreen, release_offscreen
 from gpocc_env.render.gl_scene import baked_colors
 from gpocc_env.render.merge import MergedScene
@@ -41,11 +54,13 @@ layout(location = 3) in vec2 uv;
 uniform mat4 view_proj;
 out vec4 v_color;
 out vec2 v_uv;
+out float v_depth;
 flat out float v_class;
 void main() {
     gl_Position = view_proj * vec4(position, 1.0);
     v_color = color;
     v_uv = uv;
+    v_depth = gl_Position.w;  // = -z of the OpenGL camera frame = OpenCV z-depth, metres
     v_class = class_id;
 }
 """
@@ -53,18 +68,19 @@ void main() {
 _FRAGMENT_SHADER = """#version 330 core
 in vec4 v_color;
 in vec2 v_uv;
+in float v_depth;
 flat in float v_class;
 uniform bool textured;
 uniform sampler2D base_texture;
 layout(location = 0) out vec4 frag_color;
-layout(location = 1) out vec4 frag_label;
+layout(location = 1) out float frag_depth;
 void main() {
     vec4 c = v_color;
     if (textured) {
         c = c * texture(base_texture, v_uv);
     }
-    frag_color = clamp(c, 0.0, 1.0);
-    frag_label = vec4(v_class / 255.0, 0.0, 0.0, 1.0);
+    frag_color = vec4(clamp(c.rgb, 0.0, 1.0), v_class / 255.0);
+    frag_depth = v_depth;
 }
 """
 
@@ -83,15 +99,8 @@ def projection_matrix(intr: CameraIntrinsics, znear: float, zfar: float) -> np.n
     return p
 
 
-def linearize_depth(
-    buffer: np.ndarray,  # [H, W] float32 window depth in [0, 1], rows bottom-up or top-down
-    znear: float,
-    zfar: float,
-) -> np.ndarray:
-    """z-depth in metres from the depth buffer, pyrender's formula; 0 where the buffer is 1 (no hit)."""
-    ndc = 2.0 * buffer - 1.0
-    z = (2.0 * znear * zfar) / (zfar + znear - ndc * (zfar - znear))
-    return np.where(buffer == 1.0, np.float32(0.0), z).astype(np.float32)
+# Image rows top-down in the framebuffer (see the module docstring).
+_FLIP_Y = np.diag([1.0, -1.0, 1.0, 1.0])
 
 
 class DirectPass:
@@ -111,14 +120,17 @@ class DirectPass:
             raise RuntimeError(f"the direct path draws baked lighting only, not {config.lighting!r}")
         self._config = config
         self._width, self._height = int(intrinsics.width), int(intrinsics.height)
-        self._proj = projection_matrix(intrinsics, config.znear, config.zfar)
+        self._proj = _FLIP_Y @ projection_matrix(intrinsics, config.znear, config.zfar)
         self.offscreen: Any = create_offscreen(
             self._width, self._height, config.platform, config.llvmpipe_threads
         )
         self._buffers: list[int] = []
-        self._vaos: list[tuple[int, int, int | None]] = []  # (vao, vertex count, texture or None)
+        self._vaos: list[tuple[int, ChunkedSoup, int | None]] = []  # (vao, its cells, texture or None)
         self._textures: list[int] = []
         self._renderbuffers: list[int] = []
+        self.color_texture = 0  # RGBA8: rgb + class id in alpha, rows top-down
+        self.depth_texture = 0  # R32F: z-depth, metres, 0 = no hit, rows top-down
+        self.bound_trace: object | None = None  # the voxel trace whose bindings are current (voxel_trace)
         self._program = 0
         self._fbo = 0
         try:
@@ -146,18 +158,24 @@ class DirectPass:
             if batch.class_ids is None:
                 raise RuntimeError("colour batch without class_ids (merge_scene of an older version?)")
             colors = baked_colors(batch.colors, batch.normals, self._config.ambient)
+            tile = self._config.cull_tile_m
+            soup = chunk_triangle_soup(batch.positions, tile if tile is not None else np.inf)
+            o = soup.order
             vao = GL.glGenVertexArrays(1)
             GL.glBindVertexArray(vao)
-            self._attribute(0, np.ascontiguousarray(batch.positions, dtype=np.float32), 3, GL.GL_FLOAT)
-            self._attribute(1, np.ascontiguousarray(colors, dtype=np.uint8), 4, GL.GL_UNSIGNED_BYTE, True)
-            self._attribute(2, np.ascontiguousarray(batch.class_ids, dtype=np.float32), 1, GL.GL_FLOAT)
+            self._attribute(0, np.ascontiguousarray(batch.positions[o], dtype=np.float32), 3, GL.GL_FLOAT)
+            self._attribute(1, np.ascontiguousarray(colors[o], dtype=np.uint8), 4, GL.GL_UNSIGNED_BYTE, True)
+            self._attribute(2, np.ascontiguousarray(batch.class_ids[o], dtype=np.float32), 1, GL.GL_FLOAT)
             texture = None
             if batch.texture is not None and batch.texcoords is not None:
-                self._attribute(3, np.ascontiguousarray(batch.texcoords, dtype=np.float32), 2, GL.GL_FLOAT)
+                self._attribute(3, np.ascontiguousarray(batch.texcoords[o], dtype=np.float32), 2, GL.GL_FLOAT)
                 texture = self._texture(batch.texture)
             else:
                 GL.glVertexAttrib2f(3, 0.0, 0.0)
-            self._vaos.append((vao, len(batch.positions), texture))
+            self._vaos.append((vao, soup, texture))
+        self._chunk_lo = np.concatenate([s.lo for _, s, _ in self._vaos] or [np.zeros((0, 3))])
+        self._chunk_hi = np.concatenate([s.hi for _, s, _ in self._vaos] or [np.zeros((0, 3))])
+        self._chunk_split = np.cumsum([len(s.first) for _, s, _ in self._vaos])[:-1]
         GL.glBindVertexArray(0)
         self._framebuffer()
         GL.glEnable(GL.GL_DEPTH_TEST)
@@ -204,21 +222,40 @@ class DirectPass:
 
         self._fbo = GL.glGenFramebuffers(1)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
-        attachments = [
+        for internal, attachment in (
             (GL.GL_RGBA8, GL.GL_COLOR_ATTACHMENT0),
-            (GL.GL_R8, GL.GL_COLOR_ATTACHMENT1),
-            (GL.GL_DEPTH_COMPONENT24, GL.GL_DEPTH_ATTACHMENT),
-        ]
-        for internal, attachment in attachments:
-            rb = GL.glGenRenderbuffers(1)
-            self._renderbuffers.append(rb)
-            GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
-            GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, internal, self._width, self._height)
-            GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, attachment, GL.GL_RENDERBUFFER, rb)
+            (GL.GL_R32F, GL.GL_COLOR_ATTACHMENT1),
+        ):
+            tex = GL.glGenTextures(1)
+            self._textures.append(tex)
+            GL.glBindTexture(GL.GL_TEXTURE_2D, tex)
+            GL.glTexStorage2D(GL.GL_TEXTURE_2D, 1, internal, self._width, self._height)
+            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MIN_FILTER, GL.GL_NEAREST)
+            GL.glTexParameteri(GL.GL_TEXTURE_2D, GL.GL_TEXTURE_MAG_FILTER, GL.GL_NEAREST)
+            GL.glFramebufferTexture2D(GL.GL_FRAMEBUFFER, attachment, GL.GL_TEXTURE_2D, tex, 0)
+            if attachment == GL.GL_COLOR_ATTACHMENT0:
+                self.color_texture = tex
+            else:
+                self.depth_texture = tex
+        GL.glBindTexture(GL.GL_TEXTURE_2D, 0)
+        rb = GL.glGenRenderbuffers(1)
+        self._renderbuffers.append(rb)
+        GL.glBindRenderbuffer(GL.GL_RENDERBUFFER, rb)
+        GL.glRenderbufferStorage(GL.GL_RENDERBUFFER, GL.GL_DEPTH_COMPONENT24, self._width, self._height)
+        GL.glFramebufferRenderbuffer(GL.GL_FRAMEBUFFER, GL.GL_DEPTH_ATTACHMENT, GL.GL_RENDERBUFFER, rb)
         GL.glDrawBuffers(2, [GL.GL_COLOR_ATTACHMENT0, GL.GL_COLOR_ATTACHMENT1])
         status = GL.glCheckFramebufferStatus(GL.GL_FRAMEBUFFER)
         if status != GL.GL_FRAMEBUFFER_COMPLETE:
             raise RuntimeError(f"direct render path: framebuffer incomplete (status 0x{int(status):x})")
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """``(width, height)`` of the attachments, pixels."""
+        return self._width, self._height
+
+    def make_current(self) -> None:
+        """Make this pass's context current (several renderers may share the thread)."""
+        self.offscreen._platform.make_current()
 
     # --- per frame ----------------------------------------------------------------------------
     def draw(
@@ -234,35 +271,43 @@ class DirectPass:
         """
         from OpenGL import GL
 
-        self.offscreen._platform.make_current()  # several renderers may share the thread
+        self.make_current()
         view_proj = (self._proj @ np.linalg.inv(gl_pose)).astype(np.float32)
         GL.glBindFramebuffer(GL.GL_FRAMEBUFFER, self._fbo)
         GL.glViewport(0, 0, self._width, self._height)
-        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)
+        GL.glClear(GL.GL_COLOR_BUFFER_BIT | GL.GL_DEPTH_BUFFER_BIT)  # colour 0: label 0, depth 0
         GL.glUseProgram(self._program)
         GL.glUniformMatrix4fv(self._loc_view_proj, 1, GL.GL_TRUE, view_proj)
-        for vao, count, texture in self._vaos:
+        planes = frustum_planes(view_proj)
+        in_view = np.split(boxes_in_frustum(planes, self._chunk_lo, self._chunk_hi), self._chunk_split)
+        for (vao, soup, texture), visible in zip(self._vaos, in_view, strict=True):
+            first, count = visible_ranges(soup, visible)
+            if len(first) == 0:
+                continue
             GL.glUniform1i(self._loc_textured, int(texture is not None))
             if texture is not None:
                 GL.glActiveTexture(GL.GL_TEXTURE0)
                 GL.glBindTexture(GL.GL_TEXTURE_2D, texture)
             GL.glBindVertexArray(vao)
-            GL.glDrawArrays(GL.GL_TRIANGLES, 0, count)
+            if len(first) == 1:
+                GL.glDrawArrays(GL.GL_TRIANGLES, int(first[0]), int(count[0]))
+            else:
+                GL.glMultiDrawArrays(GL.GL_TRIANGLES, first, count, len(first))
         GL.glBindVertexArray(0)
         w, h = self._width, self._height
         rgb = depth = labels = None
-        if want_rgb:
+        if want_rgb or want_labels:
             GL.glReadBuffer(GL.GL_COLOR_ATTACHMENT0)
-            buf = GL.glReadPixels(0, 0, w, h, GL.GL_RGB, GL.GL_UNSIGNED_BYTE)
-            rgb = np.frombuffer(buf, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
-        if want_labels:
-            GL.glReadBuffer(GL.GL_COLOR_ATTACHMENT1)
-            buf = GL.glReadPixels(0, 0, w, h, GL.GL_RED, GL.GL_UNSIGNED_BYTE)
-            labels = np.frombuffer(buf, dtype=np.uint8).reshape(h, w)[::-1].copy()
+            buf = GL.glReadPixels(0, 0, w, h, GL.GL_RGBA, GL.GL_UNSIGNED_BYTE)
+            rgba = np.frombuffer(buf, dtype=np.uint8).reshape(h, w, 4)
+            if want_rgb:
+                rgb = np.ascontiguousarray(rgba[:, :, :3])
+            if want_labels:
+                labels = np.ascontiguousarray(rgba[:, :, 3])
         if want_depth:
-            buf = GL.glReadPixels(0, 0, w, h, GL.GL_DEPTH_COMPONENT, GL.GL_FLOAT)
-            raw = np.frombuffer(buf, dtype=np.float32).reshape(h, w)[::-1]
-            depth = linearize_depth(raw, self._config.znear, self._config.zfar)
+            GL.glReadBuffer(GL.GL_COLOR_ATTACHMENT1)
+            buf = GL.glReadPixels(0, 0, w, h, GL.GL_RED, GL.GL_FLOAT)
+            depth = np.frombuffer(buf, dtype=np.float32).reshape(h, w).copy()
         return rgb, depth, labels
 
     # --- teardown -----------------------------------------------------------------------------

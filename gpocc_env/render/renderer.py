@@ -34,7 +34,7 @@ import contextlib
 import logging
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -45,6 +45,7 @@ from gpocc_env.render.direct import DirectPass
 from gpocc_env.render.gl_context import abandon_offscreen, create_offscreen, release_offscreen
 from gpocc_env.render.gl_scene import build_color_scene, build_label_scene
 from gpocc_env.render.merge import MergedScene, merge_scene
+from gpocc_env.render.voxel_trace import GLVoxelTrace, TraceSpec
 from gpocc_env.scenes.scene import SemanticScene
 
 logger = logging.getLogger(__name__)
@@ -88,6 +89,7 @@ class _GLState:
     pid: int
     passes: dict[PassKind, _Pass]
     direct: DirectPass | None = None
+    traces: list[GLVoxelTrace] = field(default_factory=list)
 
 
 class SceneRenderer:
@@ -127,28 +129,59 @@ class SceneRenderer:
         """The merged draw batches (numpy), e.g. for a bare-pyrender comparison."""
         return self._merged
 
+    def voxel_trace(self, spec: TraceSpec) -> GLVoxelTrace | None:
+        """A GL voxel trace in this process's direct pass (:mod:`.voxel_trace`), or None (and a warning).
+
+        None when the direct path is not in use or the context has no compute shaders; the caller
+        then traces in numpy. The trace is released with the renderer's contexts.
+        """
+        direct = self._direct_pass() if self._wants_direct() else None
+        if direct is None:
+            return None
+        try:
+            trace = GLVoxelTrace(direct, self._intrinsics, spec)
+        except Exception as err:
+            logger.warning(
+                "GL voxel trace unavailable for %r (%s: %s); tracing in numpy",
+                self.scene_name,
+                type(err).__name__,
+                err,
+            )
+            return None
+        self._state().traces.append(trace)
+        return trace
+
     def render(
         self,
         cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
         modes: Sequence[RenderMode] = ("rgb", "depth"),
+        trace: GLVoxelTrace | None = None,
     ) -> RenderResult:
         """Render the requested images from one pose.
 
         Args:
             cam_to_world: ``[4, 4]`` camera-to-world pose, OpenCV camera (x right, y down, z forward).
-            modes: Any non-empty subset of ``"rgb"``, ``"depth"``, ``"labels"``.
+            modes: Any subset of ``"rgb"``, ``"depth"``, ``"labels"``; non-empty unless ``trace`` is given.
+            trace: A trace from :meth:`voxel_trace`: the frame is traced on the GL side right after the draw.
 
         Returns:
             A :class:`RenderResult` with the requested images filled in.
 
         Raises:
             ValueError: Bad pose or unknown mode.
+            RuntimeError: ``trace`` while the direct path is not in use, or a trace of another renderer.
         """
-        want = _check_modes(modes)
+        want = _check_modes(modes, allow_empty=trace is not None)
         gl_pose = opencv_to_opengl_pose(_check_pose(cam_to_world))
         direct = self._direct_pass() if self._wants_direct() else None
+        if trace is not None and (direct is None or trace.direct is not direct):
+            raise RuntimeError(
+                "SceneRenderer.render: the trace belongs to another (or no longer used) direct pass"
+            )
         if direct is not None:
             rgb, depth, labels = direct.draw(gl_pose, "rgb" in want, "depth" in want, "labels" in want)
+            if trace is not None:
+                trace.trace_drawn(cam_to_world)
             return RenderResult(rgb=rgb, depth=depth, labels=labels)
         result = RenderResult()
         # Depth comes from the single-sampled label pass whenever that pass runs (exact at pixel
@@ -182,6 +215,9 @@ class SceneRenderer:
         if gl is None:
             return
         mine = gl.pid == os.getpid()
+        for trace in gl.traces:
+            if mine:
+                trace.release()
         for p in gl.passes.values():
             (release_offscreen if mine else abandon_offscreen)(p.offscreen)
         if gl.direct is not None:
@@ -285,12 +321,15 @@ class SceneRenderer:
         return p.offscreen.render(p.scene, flags=p.flags, seg_node_map=p.seg_node_map)
 
 
-def _check_modes(modes: Sequence[RenderMode]) -> set[str]:
+_EYE3 = np.eye(3)
+
+
+def _check_modes(modes: Sequence[RenderMode], allow_empty: bool = False) -> set[str]:
     if isinstance(modes, str):
         raise ValueError(f"SceneRenderer.render: modes must be a sequence of modes, got the string {modes!r}")
     want = set(modes)
     bad = want - set(RENDER_MODES)
-    if bad or not want:
+    if bad or not (want or allow_empty):
         raise ValueError(
             f"SceneRenderer.render: modes must be a non-empty subset of {RENDER_MODES}, got {modes!r}"
         )
@@ -304,7 +343,8 @@ def _check_pose(cam_to_world: np.ndarray) -> np.ndarray:
             f"SceneRenderer.render: cam_to_world must be a finite 4x4 matrix, got shape {pose.shape}"
         )
     rot = pose[:3, :3]
-    if not np.allclose(rot @ rot.T, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
+    # Plain max-abs tests: np.allclose costs ~30 us, a tenth of a frame's Python on this CPU.
+    if np.abs(rot @ rot.T - _EYE3).max() > 1e-4 or np.linalg.det(rot) < 0:
         raise ValueError(
             "SceneRenderer.render: cam_to_world[:3, :3] must be a rotation (orthonormal, det +1)"
         )

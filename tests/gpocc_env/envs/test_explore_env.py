@@ -223,3 +223,32 @@ def test_no_mapper_mode():
     assert "map" not in obs and info["observed_volume_m3"] > 0
     env.step(0)
     env.close()
+
+
+@pytest.mark.parametrize("label_source", ["image", "ground_truth"])
+def test_gl_trace_backend_matches_the_numpy_backend(label_source):
+    kw = {"info_metrics": True, "mapper_kwargs": {"label_source": label_source}}
+    envs = {b: ExploreEnv(**small_kwargs(trace_backend=b, **kw)) for b in ("gl", "numpy")}
+    runs = {}
+    for backend, env in envs.items():
+        env.reset(seed=3)
+        runs[backend] = [step for _, step in _random_walk(env, 25, seed=5)]
+    assert envs["gl"]._trace is not None and envs["numpy"]._trace is None
+    assert envs["gl"].mapper.traced and not envs["numpy"].mapper.traced
+    for (obs_g, rew_g, *_, info_g), (obs_n, rew_n, *_, info_n) in zip(runs["gl"], runs["numpy"], strict=True):
+        assert info_g["explored_ratio"] == pytest.approx(info_n["explored_ratio"], abs=2e-3)
+        assert info_g["observed_volume_m3"] == pytest.approx(info_n["observed_volume_m3"], rel=1e-3)
+        assert rew_g == pytest.approx(rew_n, abs=2e-3)
+        assert (obs_g["map"] == obs_n["map"]).mean() > 0.995
+        assert info_g["iou"] == pytest.approx(info_n["iou"], abs=5e-3)
+    for env in envs.values():
+        env.close()
+
+
+def test_gl_trace_is_released_with_the_scene():
+    env = ExploreEnv(**small_kwargs())
+    env.reset(seed=0)
+    trace = env._trace
+    assert trace is not None and env._coverage.trace is trace and env.mapper.trace is trace
+    env.close()
+    assert env._trace is None and env.mapper.trace is None and trace._buffers == {}

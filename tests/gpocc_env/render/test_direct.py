@@ -15,7 +15,7 @@ from gpocc_env.core.classes import ClassId
 from gpocc_env.render import RenderConfig, SceneRenderer
 from gpocc_env.render import renderer as renderer_module
 from gpocc_env.render.demo_room import box_room_scene
-from gpocc_env.render.direct import linearize_depth, projection_matrix
+from gpocc_env.render.direct import projection_matrix
 from gpocc_env.scenes import load_bundled_scene
 
 MODES = ("rgb", "depth", "labels")
@@ -29,18 +29,28 @@ def test_projection_matrix_is_pyrenders_intrinsics_camera():
     np.testing.assert_allclose(projection_matrix(intr, 0.05, 20.0), cam.get_projection_matrix(128, 96))
 
 
-def test_linearize_depth_inverts_the_projection_and_zeroes_misses():
-    # Reference: project camera-space points with z-depth d through the projection to window depth.
-    intr = CameraIntrinsics.from_hfov(90.0, 16, 16)
-    znear, zfar = 0.05, 20.0
-    proj = projection_matrix(intr, znear, zfar)
-    d = np.random.default_rng(0).uniform(znear, zfar, size=(8, 8))
-    clip = np.einsum("ij,...j->...i", proj, np.stack([0 * d, 0 * d, -d, np.ones_like(d)], axis=-1))
-    window = (clip[..., 2] / clip[..., 3] + 1.0) / 2.0
-    window[0, 0] = 1.0  # the cleared far plane: no hit
-    z = linearize_depth(window.astype(np.float64), znear, zfar)
-    assert z.dtype == np.float32 and z[0, 0] == 0.0
-    np.testing.assert_allclose(z.ravel()[1:], d.ravel()[1:], rtol=1e-5)
+def test_direct_depth_is_the_analytic_z_depth_of_a_wall():
+    # Looking straight at the +x wall of the empty box room (inner face at x = 5) from x = 2: every
+    # pixel that sees the wall has z-depth 3 exactly (the clip-space w, interpolated), and the
+    # floor / ceiling pixels are nearer than the wall.
+    pose = pose_from_yaw_pitch([2.0, 2.0, 1.3], 0.0, 0.0)
+    with SceneRenderer(
+        box_room_scene(furnished=False), RenderConfig(width=32, height=32, hfov_deg=60.0)
+    ) as r:
+        out = r.render(pose, MODES)
+    wall = out.labels == ClassId.WALL
+    assert wall.mean() > 0.5 and out.depth.dtype == np.float32
+    np.testing.assert_allclose(out.depth[wall], 3.0, atol=1e-5)
+    assert (out.depth[~wall] > 0).all() and (out.depth[~wall] <= 3.0 + 1e-5).all()
+
+
+def test_direct_depth_is_zero_beyond_zfar():
+    pose = pose_from_yaw_pitch([2.0, 2.0, 1.3], 0.0, 0.0)
+    config = RenderConfig(width=32, height=32, hfov_deg=60.0, zfar=2.5)  # the wall at 3 m is clipped
+    with SceneRenderer(box_room_scene(furnished=False), config) as r:
+        out = r.render(pose, MODES)
+    centre = out.depth[12:20, 12:20]
+    assert (centre == 0).all() and (out.labels[12:20, 12:20] == 0).all()
 
 
 def _interior(labels: np.ndarray) -> np.ndarray:
@@ -59,7 +69,10 @@ def _compare_backends(scene, poses, config: RenderConfig) -> None:
             assert a.depth.dtype == np.float32 and a.labels.dtype == np.uint8
             both = (a.depth > 0) & (b.depth > 0)
             assert ((a.depth > 0) != (b.depth > 0)).mean() < 0.005
-            np.testing.assert_allclose(a.depth[both], b.depth[both], atol=2e-3, rtol=1e-3)
+            # Edges that pass exactly through a pixel centre may go either way (the direct pass
+            # draws y-flipped, which mirrors the fill rule): a few silhouette pixels see another surface.
+            close = np.isclose(a.depth[both], b.depth[both], atol=2e-3, rtol=1e-3)
+            assert close.mean() > 0.995, close.mean()
             assert (a.labels == b.labels).mean() >= 0.99
             inner = _interior(a.labels) & _interior(b.labels)
             assert inner.mean() > 0.5
@@ -150,3 +163,28 @@ def test_texture_orientation_matches_pyrender():
         for u in (32, 96):
             np.testing.assert_allclose(a[v, u].astype(int), b[v, u].astype(int), atol=3)
     assert len({tuple(a[v, u]) for v in (32, 96) for u in (32, 96)}) == 4
+
+
+def test_frustum_culling_leaves_the_image_unchanged():
+    scene = load_bundled_scene("apartment")
+    lo, hi = scene.bounds
+    rng = np.random.default_rng(0)
+    culled = SceneRenderer(scene, RenderConfig(cull_tile_m=1.0))
+    full = SceneRenderer(scene, RenderConfig(cull_tile_m=None))
+    try:
+        for _ in range(6):
+            centre = [
+                rng.uniform(lo[0] + 1, hi[0] - 1),
+                rng.uniform(lo[1] + 1, hi[1] - 1),
+                scene.floor_z + 1.4,
+            ]
+            pose = pose_from_yaw_pitch(centre, rng.uniform(-np.pi, np.pi), rng.uniform(-0.4, 0.1))
+            a, b = culled.render(pose, MODES), full.render(pose, MODES)
+            np.testing.assert_array_equal(a.rgb, b.rgb)
+            np.testing.assert_array_equal(a.depth, b.depth)
+            np.testing.assert_array_equal(a.labels, b.labels)
+        soups = [s for _, s, _ in culled._gl.direct._vaos]
+        assert sum(len(s.first) for s in soups) > 10  # the apartment spans many 1 m cells
+    finally:
+        culled.close()
+        full.close()

@@ -113,7 +113,9 @@ def test_observed_voxels_end_at_the_surface(room, occ):
     mid_idx, mid_inside = occ.grid.world_to_index(mid)
     assert mask[tuple(mid_idx[mid_inside].T)].mean() > 0.99
     # ... and most voxels holding a hit (the rest have their centre over half a voxel behind it).
-    idx, inside = occ.grid.world_to_index(pts)
+    # Hits on the floor / walls lie on voxel faces: the snap of the ray-cast rule (1 mm along +x,
+    # +y, +z) puts them in the voxel on the face's positive side, whichever way float error fell.
+    idx, inside = occ.grid.world_to_index(pts + 1e-3)
     assert mask[tuple(idx[inside].T)].mean() > 0.8
     # ... the camera's own voxel is observed, and the voxels well behind the hits are not.
     cam_idx, _ = occ.grid.world_to_index(pose[None, :3, 3])
