@@ -3,9 +3,11 @@
     .venv/bin/python benchmarks/bench_env.py [--steps 500] [--size 128] [--scene apartment]
 
 Ours: 128 x 128 RGB-D + the 64 x 64 map observation, oracle mapper (renders RGB, depth and labels,
-back-projects them, updates coverage and the map), random discrete actions, no episode resets
-inside the timed loop; once with the label image (default) and once with ``label_source=
-"ground_truth"`` (no label render pass). Also printed: the renderer alone on the same poses.
+traces them on the scene grid, updates coverage and the map), random discrete actions, no episode
+resets inside the timed loop; once with the label image (default) and once with ``label_source=
+"ground_truth"``, on the bundled scene (default: the furnished four-room apartment, ~3.7k
+triangles), and once on an empty 8 x 8 m box room (74 triangles), the geometry of
+MiniWorld-OneRoom. Also printed: the renderer alone on the same poses.
 
 MiniWorld (``MiniWorld-OneRoom-v0``, ``obs_width = obs_height = size``, RGB only) runs in a venv of
 its own, ``benchmarks/.venv-miniworld`` (created and filled with ``pip install miniworld`` on the
@@ -55,7 +57,7 @@ print(json.dumps({"steps_per_s": steps / dt, "obs_shape": list(obs.shape), "env"
 """
 
 
-def bench_ours(steps: int, size: int, scene: str, warmup: int, label_source: str = "image") -> dict:
+def bench_ours(steps: int, size: int, scene: object, warmup: int, label_source: str = "image") -> dict:
     import gymnasium as gym
     import numpy as np
 
@@ -98,7 +100,7 @@ def bench_ours(steps: int, size: int, scene: str, warmup: int, label_source: str
         "render_only_steps_per_s": steps / render_dt,
         "reset_s": setup_s,
         "obs": shapes,
-        "scene": scene,
+        "scene": scene if isinstance(scene, str) else scene.name,  # type: ignore[attr-defined]
         "label_source": label_source,
     }
 
@@ -158,6 +160,14 @@ def main(argv: list[str] | None = None) -> int:
             f"{ours['render_only_steps_per_s']:.1f} frames/s; first reset {ours['reset_s']:.2f} s) obs {ours['obs']}"
         )
         result[f"ours_{label_source}"] = ours
+    from gpocc_env.render.demo_room import box_room_scene
+
+    room = bench_ours(args.steps, args.size, box_room_scene(furnished=False, size=(8.0, 8.0)), args.warmup)
+    print(
+        f"GPOcc/Explore-v0 (empty 8 x 8 m box room, oracle labels from image, {args.size}x{args.size} RGB-D + map): "
+        f"{room['steps_per_s']:.1f} steps/s (renderer alone {room['render_only_steps_per_s']:.1f} frames/s)"
+    )
+    result["ours_empty_room"] = room
     ours = result["ours_image"]
     if not args.no_miniworld:
         try:
@@ -168,8 +178,19 @@ def main(argv: list[str] | None = None) -> int:
             ratio = ours["steps_per_s"] / mw["steps_per_s"]
             ratio_gt = result["ours_ground_truth"]["steps_per_s"] / mw["steps_per_s"]
             print(f"{mw['env']} ({args.size}x{args.size} RGB): {mw['steps_per_s']:.1f} steps/s")
-            print(f"ratio ours / MiniWorld: {ratio:.2f} (label image), {ratio_gt:.2f} (ground-truth labels)")
-            result.update({"miniworld": mw, "ratio": ratio, "ratio_ground_truth_labels": ratio_gt})
+            ratio_room = room["steps_per_s"] / mw["steps_per_s"]
+            print(
+                f"ratio ours / MiniWorld: {ratio:.2f} (label image), {ratio_gt:.2f} (ground-truth labels), "
+                f"{ratio_room:.2f} (empty box room)"
+            )
+            result.update(
+                {
+                    "miniworld": mw,
+                    "ratio": ratio,
+                    "ratio_ground_truth_labels": ratio_gt,
+                    "ratio_empty_room": ratio_room,
+                }
+            )
     print(json.dumps(result))
     return 0
 

@@ -9,6 +9,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
+from gpocc_env.core.config import check_known_keys
+
 T = TypeVar("T", bound="StrictConfig")
 
 
@@ -28,10 +30,7 @@ class StrictConfig:
             raise TypeError(
                 f"{cls.__name__}: expected a mapping or a {cls.__name__}, got {type(data).__name__}"
             )
-        names = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
-        unknown = sorted(set(data) - set(names))
-        if unknown:
-            raise ValueError(f"{cls.__name__}: unknown key(s) {unknown}; valid keys are {names}")
+        check_known_keys(cls, data)
         hints = typing.get_type_hints(cls)
         kwargs = {}
         for key, value in data.items():

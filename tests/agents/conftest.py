@@ -13,6 +13,12 @@ from agents.env_factory import EnvSpec, make_env
 TEST_SCENE = "two_room"  # bundled: a living room and a bedroom joined by a door, 49 m^2
 
 
+@pytest.fixture(autouse=True)
+def _sb3_logs_in_tmp_path(tmp_path, monkeypatch):
+    """SB3 writes a logger folder for every learn() without a log dir: keep it out of /tmp."""
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3_logs"))
+
+
 @pytest.fixture(scope="session")
 def test_scene():
     from gpocc_env.scenes import list_bundled_scenes, load_bundled_scene

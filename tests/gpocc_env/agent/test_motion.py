@@ -75,7 +75,7 @@ def test_wrap_angle_range():
 
 
 def test_configs_reject_unknown_and_bad_values():
-    with pytest.raises(ValueError, match=r"unknown key\(s\) \['radiuss'\].*valid keys are .*radius"):
+    with pytest.raises(ValueError, match=r"unknown keys \['radiuss'\].*valid keys are .*radius"):
         AgentConfig.from_dict({"radiuss": 0.2})
     with pytest.raises(ValueError, match="mode"):
         MotionConfig(mode="teleport")  # type: ignore[arg-type]

@@ -15,7 +15,7 @@ def test_nested_from_dict_builds_sub_configs_and_rejects_unknown_keys():
     assert isinstance(cfg.camera, CameraConfig) and cfg.camera.width == 64 and cfg.camera.num_cameras == 2
     assert cfg.reward.step == 0.01 and cfg.reward.coverage == 0.02
     with pytest.raises(
-        ValueError, match=r"CameraConfig: unknown key\(s\) \['fov'\]; valid keys are .*hfov_deg"
+        ValueError, match=r"CameraConfig.from_dict: unknown keys \['fov'\]; valid keys are .*hfov_deg"
     ):
         ExploreConfig.from_dict({"camera": {"fov": 90}})
     with pytest.raises(ValueError, match="coverage_kind"):

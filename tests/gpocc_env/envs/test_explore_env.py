@@ -190,7 +190,7 @@ def test_coverage_target_terminates():
 def test_bad_inputs_give_clear_errors():
     with pytest.raises(ValueError, match=r"unknown or repeated key.*valid keys are"):
         ExploreEnv(**small_kwargs(observation={"keys": ("rgb", "lidar")}))
-    with pytest.raises(ValueError, match=r"unknown key\(s\) \['camra'\]"):
+    with pytest.raises(ValueError, match=r"unknown keys \['camra'\]"):
         ExploreEnv(camra={"width": 64})
     with pytest.raises(ValueError, match="need a mapper"):
         ExploreEnv(**small_kwargs(mapper=None, observation={"keys": ("rgb", "map")}))
