@@ -122,10 +122,15 @@ class ExploreEnv(gym.Env):
     :class:`~gpocc_env.envs.config.ExploreConfig` (sub-configs as dicts: ``camera={"width": 64}``),
     or ``config=ExploreConfig(...)``. Unknown fields are errors listing the valid ones.
     ``render_mode="rgb_array"``: :meth:`render` returns camera view | mapper map | ground-truth map.
+    ``trace_backend="gl"`` (default) traces each frame for coverage and the oracle in a compute
+    shader right after drawing it (:mod:`gpocc_env.render.voxel_trace`); ``"numpy"`` runs the
+    reference trace (:mod:`gpocc_env.mappers.raycast`), the same map up to float rounding.
 
     ## Version history
 
-    - v0: initial release (discrete / continuous motion, oracle mapper, coverage and occupancy rewards).
+    - v0: initial release (discrete / continuous motion, oracle mapper, coverage and occupancy rewards);
+      before its first tagged release the oracle's per-voxel class changed from "latest hit" to the
+      voxelizer's priority rule, and frames are traced on the GL side by default.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}

@@ -11,12 +11,23 @@ image with z > 0 and lies no farther along the ray than the predicted surface + 
 (:mod:`perception.mapping.frustum`, accumulated on the scene grid) - or when it holds the mean of
 a memory Gaussian. On a region other than the scene grid, the frustum evidence is looked up at the
 scene-grid voxel containing each region voxel's centre (False outside the scene grid).
+
+``columns(band)`` is the env's top-down fast path (``gpocc_env.envs.observations.egocentric_map``):
+the "occupied in the height band" raster comes from :class:`~perception.mapping.columns.BandColumns`
+(running field sums on the band's layers: per step only the Gaussians the memory added, fused or
+removed are splatted); the "observed in some layer" raster is the frustum evidence, OR-ed into a 2D
+raster in :meth:`update`, plus the columns holding a memory Gaussian's mean.
+
+Caching: the memory changes only in :meth:`update` / :meth:`reset` / :meth:`close`, which clear
+the query cache; until then a repeated ``occupancy`` / ``labels`` / ``observed`` / ``columns``
+call with the same argument returns a copy of the stored result instead of splatting again. Code
+that changes ``mapper.memory`` directly must call :meth:`invalidate`.
 """
 
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -28,6 +39,7 @@ import torch.nn.functional as F
 from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
+from perception.mapping.columns import BandColumns
 from perception.mapping.frustum import frustum_observed_indices
 from perception.memory import GaussianMemory, MemoryConfig
 from perception.models.gpocc import GPOccModel
@@ -43,11 +55,15 @@ class GPOccMapperConfig:
         alike), or None to use them as they come (each side must then suit the model: a
         multiple of 4 * fusion_pool).
     observed_margin: Metres behind the predicted surface still counted as observed.
+    columns_rebuild_every: Steps between rebuilds from scratch of the running field sums behind
+        :meth:`GPOccMapper.columns` (:class:`~perception.mapping.columns.BandColumns`); in between
+        only the Gaussians that changed are splatted.
     """
 
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     image_size: tuple[int, int] | None = None
     observed_margin: float = 0.08
+    columns_rebuild_every: int = 64
 
     def __post_init__(self) -> None:
         if self.image_size is not None:
@@ -59,6 +75,11 @@ class GPOccMapperConfig:
             object.__setattr__(self, "image_size", size)
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
+        if not isinstance(self.columns_rebuild_every, int) or self.columns_rebuild_every < 1:
+            raise ValueError(
+                "GPOccMapperConfig.columns_rebuild_every must be an int >= 1, "
+                f"got {self.columns_rebuild_every!r}"
+            )
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
@@ -90,6 +111,9 @@ class GPOccMapper:
         self.memory = GaussianMemory(self.config.memory, device=self.device)
         self._grid: VoxelGridSpec | None = None
         self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
+        self._observed_columns = np.zeros((0, 0), dtype=bool)  # [X, Y] some layer set in _observed
+        self._band_columns = BandColumns(self.model.config.splat, self.config.columns_rebuild_every)
+        self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
         self.steps = 0
 
     @classmethod
@@ -121,8 +145,11 @@ class GPOccMapper:
         """Start an episode on ``scene_grid``: empty memory, empty cache, nothing observed."""
         self._grid = scene_grid
         self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
+        self._observed_columns = np.zeros(scene_grid.shape[:2], dtype=bool)
+        self._band_columns.reset()
         self.memory.reset()
         self.model.reset_stream()
+        self.invalidate()
         self.steps = 0
 
     def update(self, frames: Sequence[Frame]) -> None:
@@ -135,6 +162,7 @@ class GPOccMapper:
         sensor = self.model.config.prior == "sensor_depth"
         with torch.inference_mode():
             out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
+        self.invalidate()
         for v, frame in enumerate(frames):
             self.memory.update(out.gaussians_world[0][v])
             idx = frustum_observed_indices(
@@ -145,18 +173,86 @@ class GPOccMapper:
                 self.config.observed_margin,
             )
             self._observed[idx] = True
+            self._observed_columns.reshape(-1)[idx // grid.shape[2]] = True  # flat (x, y, z) -> (x, y)
         self.steps += 1
 
     def occupancy(self, region: VoxelGridSpec | None = None) -> np.ndarray:
-        """``[X, Y, Z, 12]`` float32 probabilities of the memory splatted on ``region`` (default: scene grid)."""
-        grid = region or self._require_grid("occupancy")
-        probs = self.memory.occupancy(grid, self.model.config.splat)
-        return probs.float().cpu().numpy()
+        """``[X, Y, Z, 12]`` float32 probabilities of the memory splatted on ``region`` (default: the scene
+        grid)."""
+        return self._probabilities(region or self._require_grid("occupancy")).copy()
+
+    def labels(self, region: VoxelGridSpec | None = None) -> np.ndarray:
+        """``[X, Y, Z]`` uint8 class ids (argmax of :meth:`occupancy`) on ``region`` (default: scene grid)."""
+        grid = region or self._require_grid("labels")
+        out = self._cached(
+            ("labels", grid), lambda: np.argmax(self._probabilities(grid), axis=-1).astype(np.uint8)
+        )
+        return out.copy()
 
     def observed(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         """``[X, Y, Z]`` bool evidence (see the module docstring)."""
         scene = self._require_grid("observed")
         grid = region or scene
+        return self._cached(("observed", grid), lambda: self._observed_on(grid, scene)).copy()
+
+    def columns(self, band: slice) -> tuple[np.ndarray, np.ndarray]:
+        """Top-down rasters on the scene grid: ``(occupied [X, Y] bool, observed [X, Y] bool)``.
+
+        ``occupied`` is ``np.any(self.labels()[:, :, band] > 0, axis=2)`` and ``observed`` is
+        ``np.any(self.observed(), axis=2)`` (the first to the float32 rounding of the splat, see
+        :mod:`perception.mapping.columns`), at the cost of splatting the Gaussians that changed
+        since the last call.
+
+        Args:
+            band: z-layers of the scene grid, a ``slice`` with step 1 (clipped to the grid as NumPy
+                indexing clips it).
+        """
+        scene = self._require_grid("columns")
+        if not isinstance(band, slice) or band.step not in (None, 1):
+            raise ValueError(
+                f"GPOccMapper.columns: band must be a slice of z-layers with step 1, got {band!r}"
+            )
+        start, stop, _ = band.indices(scene.shape[2])
+        occupied, observed = self._cached(
+            ("columns", (start, stop)), lambda: self._columns_on(scene, start, stop)
+        )
+        return occupied.copy(), observed.copy()
+
+    def invalidate(self) -> None:
+        """Drop the cached query results (update / reset / close do; call it after changing
+        ``self.memory`` by hand)."""
+        self._cache.clear()
+
+    def close(self) -> None:
+        """Drop the cache and the memory; :meth:`reset` starts again."""
+        self.model.reset_stream()
+        self.memory.reset()
+        self.invalidate()
+        self._band_columns.reset()
+        self._grid = None
+        self._observed = np.zeros(0, dtype=bool)
+        self._observed_columns = np.zeros((0, 0), dtype=bool)
+
+    # --- internals ------------------------------------------------------------------------------------
+    def _require_grid(self, what: str) -> VoxelGridSpec:
+        if self._grid is None:
+            raise RuntimeError(f"GPOccMapper.{what}: call reset(scene_grid) first")
+        return self._grid
+
+    def _cached(self, key: tuple[str, Any], compute: Callable[[], Any]) -> Any:
+        """``compute()``, stored under ``key`` until the memory next changes (the caller copies it out)."""
+        if key not in self._cache:
+            self._cache[key] = compute()
+        return self._cache[key]
+
+    def _probabilities(self, grid: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z, 12] float32, cached
+        def splat() -> np.ndarray:
+            return self.memory.occupancy(grid, self.model.config.splat).float().cpu().numpy()
+
+        return self._cached(("occupancy", grid), splat)
+
+    def _observed_on(self, grid: VoxelGridSpec, scene: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z] bool
+        """The evidence of the module docstring on ``grid``, uncached."""
         if grid == scene:
             out = self._observed.reshape(scene.shape).copy()
         else:
@@ -164,24 +260,26 @@ class GPOccMapper:
             flat = np.zeros(grid.num_voxels, dtype=bool)
             flat[inside] = self._observed[np.ravel_multi_index(idx[inside].T, scene.shape)]
             out = flat.reshape(grid.shape)
-        means = self.memory.gaussians.means.detach().cpu().numpy().astype(np.float64)
-        if len(means):
-            idx, inside = grid.world_to_index(means)
-            out[tuple(idx[inside].T)] = True
+        idx, inside = grid.world_to_index(self._memory_means())
+        out[tuple(idx[inside].T)] = True
         return out
 
-    def close(self) -> None:
-        """Drop the cache and the memory; :meth:`reset` starts again."""
-        self.model.reset_stream()
-        self.memory.reset()
-        self._grid = None
-        self._observed = np.zeros(0, dtype=bool)
+    def _columns_on(
+        self, scene: VoxelGridSpec, start: int, stop: int
+    ) -> tuple[np.ndarray, np.ndarray]:  # -> ([X, Y] bool, [X, Y] bool)
+        """:meth:`columns` uncached: the band raster brought up to date, and the observed columns."""
+        gaussians = self.memory.gaussians
+        if stop > start:
+            occupied = self._band_columns.refresh(gaussians, scene, slice(start, stop))
+        else:  # an empty band has no voxel with a class
+            occupied = np.zeros(scene.shape[:2], dtype=bool)
+        observed = self._observed_columns.copy()
+        idx, inside = scene.world_to_index(gaussians.means.detach().cpu().numpy().astype(np.float64))
+        observed[idx[inside, 0], idx[inside, 1]] = True  # a column holding a mean holds an observed voxel
+        return occupied, observed
 
-    # --- internals ------------------------------------------------------------------------------------
-    def _require_grid(self, what: str) -> VoxelGridSpec:
-        if self._grid is None:
-            raise RuntimeError(f"GPOccMapper.{what}: call reset(scene_grid) first")
-        return self._grid
+    def _memory_means(self) -> np.ndarray:  # -> [N, 3] float64 world
+        return self.memory.gaussians.means.detach().cpu().numpy().astype(np.float64)
 
     def _batch(self, frames: Sequence[Frame]):
         """Frames -> model tensors ``[1, V, ...]`` (resized when ``image_size`` is set) and intrinsics objects."""

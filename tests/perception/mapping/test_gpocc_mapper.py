@@ -5,33 +5,15 @@ import pytest
 import torch
 
 from gpocc_env.core.camera import CameraIntrinsics, pose_from_yaw_pitch
-from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.protocol import Frame, Mapper
+from gpocc_env.mappers.protocol import Mapper
 from perception.checkpoints import save_checkpoint
 from perception.mapping import GPOccMapper, GPOccMapperConfig
 from perception.mapping.frustum import frustum_observed_indices, frustum_observed_reference
 from perception.models import GPOccModel, preset
+from tests.perception.mapping.rig import SCENE, SMALL, make_frames, make_mapper
 
-SMALL = {"feature_dim": 16, "backbone_widths": (8, 16, 16, 16), "head_hidden": 16, "fusion_heads": 2}
-SCENE = VoxelGridSpec(origin=np.array([-0.5, -1.5, 0.0]), voxel_size=0.16, shape=(24, 20, 16))
-
-
-def _frames(step: int, size: int = 32, cameras: int = 2) -> list[Frame]:
-    gen = np.random.default_rng(step)
-    intr = CameraIntrinsics.from_hfov(90.0, size, size)
-    out = []
-    for cam in range(cameras):
-        pose = pose_from_yaw_pitch(np.array([0.2 * step, 0.0, 1.2]), yaw=0.4 * cam - 0.2, pitch=-0.2)
-        rgb = gen.integers(0, 256, (size, size, 3), dtype=np.uint8)
-        depth = np.full((size, size), 1.5, dtype=np.float32)
-        out.append(Frame(rgb, depth, intr, pose, camera_index=cam, timestep=step))
-    return out[::-1]  # the mapper orders the rig by camera_index itself
-
-
-def _mapper(tmp_path, name="gpocc_pp", **overrides) -> GPOccMapper:
-    torch.manual_seed(0)
-    path = save_checkpoint(tmp_path / f"{name}.pt", GPOccModel(preset(name, **{**SMALL, **overrides})))
-    return GPOccMapper.from_checkpoint(path)
+_frames = make_frames
+_mapper = make_mapper
 
 
 def test_frustum_box_version_matches_the_all_voxels_reference():
