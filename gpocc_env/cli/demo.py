@@ -2,12 +2,17 @@
 
 ``python -m gpocc_env.cli.demo`` (or ``bash scripts/demo.sh``) walks a scripted agent (forward until
 blocked, then turn towards open space; the learned agents come with the agents package)
-through ``GPOcc/Explore-v0`` with the oracle mapper, shows a progress bar, prints the coverage and
-the mapper's IoU / mIoU against the ground truth, and writes to ``--out`` (``outputs/demo``):
+through ``GPOcc/Explore-v0`` with the shipped GPOcc++ checkpoint as the mapper (``--mapper gpocc``,
+``assets/checkpoints/gpocc_pp.pt``; ``--mapper oracle`` for the exact one), shows a progress bar,
+prints the coverage and the mapper's IoU / mIoU against the ground truth, and writes to ``--out``
+(``outputs/demo``):
 
 - ``episode.gif``: the composite view (camera | mapper's semantic map | ground truth) per step;
 - ``coverage.png``: explored floor ratio and area, and IoU, over the steps;
 - ``summary.json``: the final figures.
+
+The learned mapper costs ~0.5 s per step on a 2-core CPU (model, memory fusion, the map observation)
+and a whole-scene splat per picture, so its defaults are a shorter episode and fewer pictures.
 """
 
 from __future__ import annotations
@@ -77,23 +82,36 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--scene", default=None, help="bundled name, scene file or 'split:index' (default: a bundled scene)"
     )
-    p.add_argument("--steps", type=int, default=250, help="episode length (default 250)")
+    p.add_argument(
+        "--steps", type=int, default=None, help="episode length (default 150 with gpocc, else 250)"
+    )
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--mapper",
-        default="oracle",
-        help="'oracle' (default), 'gpocc' (the bundled GPOcc++ checkpoint) or 'none'",
+        default="gpocc",
+        help="'gpocc' (default: the bundled GPOcc++ checkpoint), 'oracle' or 'none'",
     )
     p.add_argument("--size", type=int, default=128, help="camera image side, pixels (default 128)")
     p.add_argument("--cameras", type=int, default=1, help="cameras in the rig (4 = the paper's multi-view)")
     p.add_argument(
         "--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)"
     )
-    p.add_argument("--gif-every", type=int, default=2, help="keep every n-th frame in the GIF (0: no GIF)")
-    p.add_argument("--metrics-every", type=int, default=10, help="compute IoU / mIoU every n steps")
+    p.add_argument(
+        "--gif-every",
+        type=int,
+        default=None,
+        help="keep every n-th frame in the GIF (0: no GIF; default 10 / 2)",
+    )
+    p.add_argument(
+        "--metrics-every", type=int, default=None, help="compute IoU / mIoU every n steps (default 10)"
+    )
     args = p.parse_args(argv)
-    if args.steps <= 0:
-        p.error("--steps must be positive")
+    learned = args.mapper.lower() == "gpocc"
+    args.steps = args.steps if args.steps is not None else (150 if learned else 250)
+    args.gif_every = args.gif_every if args.gif_every is not None else (10 if learned else 2)
+    args.metrics_every = args.metrics_every if args.metrics_every is not None else 10
+    if args.steps <= 0 or args.gif_every < 0 or args.metrics_every <= 0:
+        p.error("--steps and --metrics-every must be positive, --gif-every >= 0")
     return args
 
 

@@ -4,13 +4,29 @@ from __future__ import annotations
 
 import json
 
-from gpocc_env.cli.demo import ForwardUntilBlocked, main
+from gpocc_env.cli.demo import ForwardUntilBlocked, main, parse_args
+
+
+def test_demo_defaults_to_the_shipped_gpocc_checkpoint():
+    args = parse_args([])
+    assert args.mapper == "gpocc" and args.steps == 150 and args.gif_every == 10
+    assert parse_args(["--mapper", "oracle"]).steps == 250
+
+
+def test_demo_with_the_learned_mapper(tmp_path, capsys):
+    assert main(["--steps", "3", "--gif-every", "0", "--metrics-every", "3", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "mapper gpocc: IoU" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["steps"] == 3 and 0.0 <= summary["iou"] <= 1.0 and 0.0 <= summary["miou"] <= 1.0
 
 
 def test_demo_writes_outputs(tmp_path, capsys):
     assert (
         main(
             [
+                "--mapper",
+                "oracle",
                 "--steps",
                 "6",
                 "--size",
