@@ -38,6 +38,8 @@ class EnvSpec(StrictConfig):
         observation_keys: Observation keys (``rgb, depth, pose, map, occupancy, coverage``).
         mapper: ``"oracle"`` or ``"gpocc"`` (the learned GPOcc++ mapper, needs ``mapper_checkpoint``).
         mapper_checkpoint: GPOcc++ checkpoint path (only with ``mapper="gpocc"``).
+        mapper_image_size: Side the frames are resized to before the GPOcc++ model (the shipped
+            checkpoints are trained on 128 px frames; a 64 px policy still sees 64 px); None: as rendered.
         reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU) or ``"both"``.
         coverage_weight: Reward per m^2 of newly explored floor (ANS uses 0.02; 1.0 keeps PPO's returns O(10)).
         occupancy_weight: Reward per unit gain of the scene-level IoU (IoU is 0..1 over the whole scene).
@@ -51,6 +53,7 @@ class EnvSpec(StrictConfig):
     observation_keys: tuple[str, ...] = ("rgb", "depth", "pose", "map", "coverage")
     mapper: MapperChoice = "oracle"
     mapper_checkpoint: str | None = None
+    mapper_image_size: int | None = 128
     reward: RewardPreset = "coverage"
     coverage_weight: float = 1.0
     occupancy_weight: float = 20.0
@@ -96,6 +99,9 @@ class EnvSpec(StrictConfig):
         }
         if self.mapper == "gpocc":
             kwargs["mapper_kwargs"] = {"checkpoint": self.mapper_checkpoint}
+            if self.mapper_image_size is not None and self.mapper_image_size != self.image_size:
+                size = int(self.mapper_image_size)
+                kwargs["mapper_kwargs"]["image_size"] = (size, size)
         if self.env_id == "GPOcc/ExploreMultiView-v0":
             kwargs["camera"]["num_cameras"] = 4  # make() replaces the variant's camera dict as a whole
         return kwargs

@@ -35,3 +35,10 @@ def test_workers_get_disjoint_scene_shares():
     shares = [worker_indices(pool, r, 2) for r in range(2)]
     assert shares == [[0, 2, 4], [1, 3]]
     assert worker_indices(ScenePoolSpec(count=1), 1, 2) == [0]
+
+
+def test_gpocc_mapper_sees_frames_at_its_training_size():
+    spec = EnvSpec(image_size=64, mapper="gpocc", mapper_checkpoint="model.pt")
+    assert spec.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt", "image_size": (128, 128)}
+    same = EnvSpec(image_size=128, mapper="gpocc", mapper_checkpoint="model.pt")
+    assert same.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt"}
