@@ -100,16 +100,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--gif-every",
         type=int,
         default=None,
-        help="keep every n-th frame in the GIF (0: no GIF; default 10 / 2)",
+        help="keep every n-th frame in the GIF (0: no GIF; default 25 with gpocc, else 2)",
     )
     p.add_argument(
-        "--metrics-every", type=int, default=None, help="compute IoU / mIoU every n steps (default 10)"
+        "--metrics-every",
+        type=int,
+        default=None,
+        help="compute IoU / mIoU every n steps (default 25 with gpocc, else 10)",
     )
     args = p.parse_args(argv)
     learned = args.mapper.lower() == "gpocc"
     args.steps = args.steps if args.steps is not None else (150 if learned else 250)
-    args.gif_every = args.gif_every if args.gif_every is not None else (10 if learned else 2)
-    args.metrics_every = args.metrics_every if args.metrics_every is not None else 10
+    # A learned mapper's picture and metrics share one whole-scene splat when they fall on the same step.
+    args.gif_every = args.gif_every if args.gif_every is not None else (25 if learned else 2)
+    args.metrics_every = args.metrics_every if args.metrics_every is not None else (25 if learned else 10)
     if args.steps <= 0 or args.gif_every < 0 or args.metrics_every <= 0:
         p.error("--steps and --metrics-every must be positive, --gif-every >= 0")
     return args
