@@ -125,13 +125,13 @@ class CoverageTracker:
             self.explored[ij[ok, 0], ij[ok, 1]] = True
 
     def stats(self) -> CoverageStats:
-        if self.trace is not None:
+        if self.trace is not None:  # the trace counts its cells' 0 -> 1 transitions
             observed, explored = self.trace.counts()
-            explored_m2 = explored * self.cell**2
-            observed_m3 = observed * self.grid.voxel_size**3
-            return CoverageStats(explored_m2, min(explored_m2 / self.floor_area_m2, 1.0), observed_m3)
-        explored_m2 = float(np.count_nonzero(self.explored & self.floor)) * self.cell**2
-        observed_m3 = float(np.count_nonzero(self.observed)) * self.grid.voxel_size**3
+        else:
+            observed = int(np.count_nonzero(self.observed))
+            explored = int(np.count_nonzero(self.explored & self.floor))
+        explored_m2 = float(explored) * self.cell**2
+        observed_m3 = float(observed) * self.grid.voxel_size**3
         return CoverageStats(explored_m2, min(explored_m2 / self.floor_area_m2, 1.0), observed_m3)
 
     def observed_mask(self) -> np.ndarray:
