@@ -15,7 +15,7 @@ import argparse
 import logging
 
 from agents.evaluation.report import markdown_report, write_outputs
-from agents.evaluation.runner import EvalConfig, run_scripted_eval
+from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 
 
 def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
@@ -68,14 +68,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def publish_results(results: EvalResults) -> None:
+    """Write the table, plot, JSON and videos of ``results`` and print the table and the paths."""
+    paths = write_outputs(results)
+    print(markdown_report(results))
+    print("wrote " + ", ".join(str(p) for p in paths.values()))
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     args = build_parser().parse_args(argv)
     config = eval_config_from_args(args)
-    results = run_scripted_eval(args.agents, config)
-    paths = write_outputs(results)
-    print(markdown_report(results))
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    publish_results(run_scripted_eval(args.agents, config))
     return 0
 
 

@@ -12,8 +12,7 @@ import logging
 from dataclasses import replace
 from pathlib import Path
 
-from agents.evaluation.cli import add_eval_arguments, eval_config_from_args
-from agents.evaluation.report import markdown_report, write_outputs
+from agents.evaluation.cli import add_eval_arguments, eval_config_from_args, publish_results
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 from agents.sb3.policy_agent import PolicyAgent
 
@@ -50,10 +49,7 @@ def main(argv: list[str] | None = None) -> int:
     add_eval_arguments(p, output_dir="outputs/eval_policy")
     args = p.parse_args(argv)
     config = eval_config_from_args(args)
-    results = evaluate_saved_policy(args.model, config, tuple(args.compare), args.label)
-    paths = write_outputs(results)
-    print(markdown_report(results))
-    print("wrote " + ", ".join(str(p) for p in paths.values()))
+    publish_results(evaluate_saved_policy(args.model, config, tuple(args.compare), args.label))
     return 0
 
 
