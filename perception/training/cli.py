@@ -5,6 +5,9 @@ Examples::
     # GPOcc++ with the two-stage schedule (monocular, then temporal with cached history features)
     python -m perception.training.cli --data /work/gpocc_data/train --out runs/gpocc_pp \
         --preset gpocc_pp --monocular-steps 600 --temporal-steps 300
+    # the same, after 2000 steps of the built-in prior alone on the depth loss (stage 0)
+    python -m perception.training.cli --data /work/gpocc_data/train --out runs/gpocc_pp \
+        --preset gpocc_pp --prior-steps 2000 --monocular-steps 600 --temporal-steps 300
     # the same on 2 processes (gloo on CPU, nccl on GPUs)
     torchrun --nproc_per_node 2 -m perception.training.cli --data ... --out ... --preset gpocc_pp
     # resume after an interruption: run the same command again (``--no-resume`` starts over)
@@ -34,6 +37,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--init", default=None, help="initial weights: a model checkpoint (e.g. a finished stage 1)"
     )
+    p.add_argument(
+        "--prior-steps", type=int, default=d.prior_steps, help="stage 0: the prior alone on the depth loss"
+    )
+    p.add_argument("--prior-batch-size", type=int, default=d.prior_batch_size, help="frames per stage-0 step")
     p.add_argument("--monocular-steps", type=int, default=d.monocular_steps)
     p.add_argument("--temporal-steps", type=int, default=d.temporal_steps)
     p.add_argument("--clip-length", type=int, default=d.clip_length)
@@ -64,6 +71,8 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         preset=args.preset,
         model_overrides=json.loads(args.model) if args.model else None,
         init_checkpoint=args.init,
+        prior_steps=args.prior_steps,
+        prior_batch_size=args.prior_batch_size,
         monocular_steps=args.monocular_steps,
         temporal_steps=args.temporal_steps,
         clip_length=args.clip_length,

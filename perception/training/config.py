@@ -4,6 +4,11 @@ The paper: AdamW (weight decay 0.01), lr linearly warmed up for 1000 iterations 
 gradient clipping 1.0; for temporal models a two-stage schedule: a monocular stage (current frame
 only) then a temporal stage (frames in order, earlier frames' features cached and fed to the
 current one). Our defaults keep the recipe and shrink the lengths to what a CPU run allows.
+
+The paper's geometry priors come pretrained (Depth-Anything-V2, VGGT; sec:ray); our built-in prior is
+trained from scratch, so an optional stage 0 ("prior") first trains the prior alone on the depth
+loss, at a larger batch (it costs a few milliseconds per frame against the full model's Gaussian
+splatting), before the occupancy stages.
 """
 
 from __future__ import annotations
@@ -30,6 +35,9 @@ class TrainConfig:
         preset: Model preset (:data:`perception.models.PRESETS`).
         model_overrides: Fields of :class:`GPOccConfig` changed from the preset (None = none).
         init_checkpoint: Start from this model checkpoint's weights (e.g. a finished stage 1).
+        prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth Huber loss (frames,
+            ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
+        prior_batch_size: Frames per process and stage-0 step.
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -57,6 +65,8 @@ class TrainConfig:
     preset: str = "gpocc_pp"
     model_overrides: dict[str, Any] | None = None
     init_checkpoint: str | None = None
+    prior_steps: int = 0
+    prior_batch_size: int = 8
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -81,16 +91,23 @@ class TrainConfig:
         object.__setattr__(self, "out_dir", str(self.out_dir))
         if self.preset not in PRESETS:
             raise ValueError(f"TrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
-        for name in ("monocular_steps", "temporal_steps", "warmup_steps", "num_threads", "seed"):
+        for name in (
+            "prior_steps",
+            "monocular_steps",
+            "temporal_steps",
+            "warmup_steps",
+            "num_threads",
+            "seed",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"TrainConfig.{name} must be a non-negative int, got {v!r}")
-        for name in ("clip_length", "batch_size", "checkpoint_every", "log_every"):
+        for name in ("clip_length", "batch_size", "prior_batch_size", "checkpoint_every", "log_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
         if self.total_steps == 0:
-            raise ValueError("TrainConfig: monocular_steps + temporal_steps must be > 0")
+            raise ValueError("TrainConfig: prior_steps + monocular_steps + temporal_steps must be > 0")
         if not self.lr > 0 or not 0 <= self.min_lr_ratio <= 1:
             raise ValueError(
                 f"TrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
@@ -122,7 +139,7 @@ class TrainConfig:
 
     @property
     def total_steps(self) -> int:
-        return self.monocular_steps + self.temporal_steps
+        return self.prior_steps + self.monocular_steps + self.temporal_steps
 
     def model_config(self) -> GPOccConfig:
         return preset(self.preset, **dict(self.model_overrides or {}))
@@ -147,7 +164,13 @@ class TrainConfig:
         return cls(**kwargs)
 
     def stage_of(self, step: int) -> tuple[str, int, int]:
-        """``(stage name, step within the stage, stage length)`` of global step ``step`` (0-based)."""
+        """``(stage name, step within the stage, stage length)`` of global step ``step`` (0-based).
+
+        The stages run in the order "prior", "monocular", "temporal" (empty ones are skipped).
+        """
+        if step < self.prior_steps:
+            return "prior", step, self.prior_steps
+        step -= self.prior_steps
         if step < self.monocular_steps:
             return "monocular", step, self.monocular_steps
         return "temporal", step - self.monocular_steps, self.temporal_steps

@@ -4,6 +4,10 @@ Per step: the stage's batch (:func:`~perception.training.schedule.batch_indices`
 objective (:func:`perception.losses.total_loss` on the frustum voxels + depth), backward, gradient
 clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
 
+- Stage 0 ("prior", optional): the geometry prior alone on the depth Huber loss, ``prior_batch_size``
+  frames per step, each mirrored left-right with probability 1/2 (image, depth and the principal
+  point; seeded by step, so a resumed run draws the same flips). It stands in for the pretraining of
+  the paper's priors (sec:ray) and costs milliseconds per frame, the full model's splat ~0.5 s.
 - Stage 1 ("monocular"): each item is one frame (T = 1).
 - Stage 2 ("temporal", GPOcc++): each item is a clip; its first ``clip_length - 1`` frames run in
   chronological order without gradients, their fusion keys / values cached, and the last frame
@@ -27,7 +31,7 @@ from tqdm import tqdm
 
 from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import ClipDataset, FrameDataset, local_grids_of
-from perception.losses import LossConfig, total_loss
+from perception.losses import LossConfig, depth_huber_loss, total_loss
 from perception.models import GPOccModel
 from perception.training.config import TrainConfig
 from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
@@ -37,7 +41,7 @@ from perception.training.state import STATE_NAME, load_state, restore_rng, save_
 logger = logging.getLogger(__name__)
 
 MODEL_NAME = "model.pt"
-_STAGE_IDS = {"monocular": 0, "temporal": 1}
+_STAGE_IDS = {"monocular": 0, "temporal": 1, "prior": 2}
 # perception.losses.scal._bce_one computes -(log(x).clamp(max=100)), i.e. +inf at x = 0 (the clamp is
 # meant for -log(x)); a floor of 1e-6 on the probabilities keeps every ratio > 0 and every loss finite.
 PROB_FLOOR = 1e-6
@@ -82,6 +86,41 @@ class TrainingStep(nn.Module):
         )
 
 
+class PriorStep(nn.Module):
+    """Stage 0: the geometry prior alone, Huber loss on its range (paper sec:loss, L_depth)."""
+
+    def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
+        super().__init__()
+        self.prior = model.prior
+        self.loss_config = loss
+
+    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
+        images = batch["images"].flatten(0, 1)  # [B*T, 3, H, W]
+        intrinsics = batch["intrinsics"].flatten(0, 1)  # [B*T, 3, 3] pixels
+        depth = batch["depth"].flatten(0, 1)  # [B*T, H, W] z-depth, metres
+        pred = self.prior(images, intrinsics).predicted_depth  # [B*T, 1, H/4, W/4] range
+        loss = depth_huber_loss(
+            pred[:, 0][:, None], depth[:, None], intrinsics[:, None], self.loss_config.huber_delta
+        )
+        return loss, {"total": loss.detach(), "depth": loss.detach()}
+
+
+def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
+    """Mirror the frames where ``flip`` ([B] bool) is set: image and depth left-right, ``cx -> W - cx``.
+
+    A mirrored frame is a valid frame of the mirrored scene, so the depth target stays exact.
+    """
+    out = dict(batch)
+    width = batch["images"].shape[-1]
+    f = flip.view(-1, *([1] * (batch["images"].ndim - 1)))
+    out["images"] = torch.where(f, batch["images"].flip(-1), batch["images"])
+    out["depth"] = torch.where(flip.view(-1, 1, 1, 1), batch["depth"].flip(-1), batch["depth"])
+    k = batch["intrinsics"].clone()
+    k[flip, :, 0, 2] = width - k[flip, :, 0, 2]
+    out["intrinsics"] = k
+    return out
+
+
 def _collate(items: list[dict[str, Tensor]], device: torch.device) -> dict[str, Tensor]:
     out = {k: torch.stack([it[k] for it in items]) for k in items[0]}
     return {k: (v if k == "local_grid_to_world" else v.to(device)) for k, v in out.items()}
@@ -114,10 +153,15 @@ class Trainer:
             self.step = int(payload["step"])
             logger.info("resumed %s at step %d", state_path, self.step)
         self.step_module: nn.Module = TrainingStep(self.model, config.loss)
+        self.prior_module: nn.Module = PriorStep(self.model, config.loss)
         if self.dist.distributed:
             ids = [self.dist.device.index] if self.dist.device.type == "cuda" else None
             self.step_module = DistributedDataParallel(self.step_module, device_ids=ids)
+            if config.prior_steps:  # its own DDP wrapper: stage 0 leaves the heads without gradients
+                self.prior_module = DistributedDataParallel(self.prior_module, device_ids=ids)
         self.datasets: dict[str, Any] = {"monocular": FrameDataset(config.data_dir)}
+        if config.prior_steps:
+            self.datasets["prior"] = self.datasets["monocular"]
         if config.temporal_steps:
             self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
         self.writer = self._writer() if self.dist.is_main else None
@@ -134,10 +178,17 @@ class Trainer:
     def _batch(self, stage: str, stage_step: int) -> dict[str, Tensor]:
         ds = self.datasets[stage]
         c = self.config
+        size = c.prior_batch_size if stage == "prior" else c.batch_size
         idx = batch_indices(
-            stage_step, len(ds), c.batch_size, self.dist.world_size, self.dist.rank, c.seed, _STAGE_IDS[stage]
+            stage_step, len(ds), size, self.dist.world_size, self.dist.rank, c.seed, _STAGE_IDS[stage]
         )
-        return _collate([ds[i] for i in idx], self.dist.device)
+        batch = _collate([ds[i] for i in idx], self.dist.device)
+        if stage == "prior":
+            gen = torch.Generator().manual_seed(
+                (c.seed * 1_000_003 + self.dist.rank) * 1_000_033 + stage_step
+            )
+            batch = mirror_frames(batch, (torch.rand(len(idx), generator=gen) < 0.5).to(self.dist.device))
+        return batch
 
     def train_step(self) -> dict[str, float]:
         c = self.config
@@ -146,7 +197,10 @@ class Trainer:
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         batch = self._batch(stage, stage_step)
-        loss, terms = self.step_module(batch, temporal=stage == "temporal")
+        if stage == "prior":
+            loss, terms = self.prior_module(batch)
+        else:
+            loss, terms = self.step_module(batch, temporal=stage == "temporal")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), c.grad_clip)

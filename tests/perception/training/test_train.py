@@ -11,8 +11,9 @@ import torch.multiprocessing as mp
 
 from perception.checkpoints import load_checkpoint
 from perception.data import FrameDataset
+from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.training import TrainConfig, Trainer, TrainStateError, train
-from perception.training.loop import TrainingStep, _collate
+from perception.training.loop import PriorStep, TrainingStep, _collate, mirror_frames
 from tests.perception.tiny_model import TINY_MODEL
 
 
@@ -51,9 +52,55 @@ def test_a_few_steps_reduce_the_loss(tiny_train_data, tmp_path):
     assert after < 0.9 * before
 
 
+def _prior_loss(model, data) -> float:
+    step = PriorStep(model, TrainConfig(data_dir=".", out_dir=".").loss)
+    ds = FrameDataset(data)
+    with torch.no_grad():
+        return float(step(_collate([ds[i] for i in range(len(ds))], torch.device("cpu")))[0])
+
+
+def test_prior_stage_trains_only_the_prior_and_lowers_the_depth_loss(tiny_train_data, tmp_path):
+    trainer = Trainer(
+        _config(tiny_train_data, tmp_path, prior_steps=15, prior_batch_size=4, monocular_steps=0, lr=3e-3)
+    )
+    before_state = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    before = _prior_loss(trainer.model, tiny_train_data)
+    trainer.run()
+    assert _prior_loss(trainer.model, tiny_train_data) < 0.8 * before
+    changed = {k for k, v in trainer.model.state_dict().items() if not torch.equal(v, before_state[k])}
+    assert changed and all(k.startswith("prior.") for k in changed), sorted(changed)[:5]
+
+
+def test_stages_run_in_order_prior_monocular_temporal(tiny_train_data, tmp_path):
+    c = _config(tiny_train_data, tmp_path, prior_steps=2, monocular_steps=3, temporal_steps=1, clip_length=2)
+    assert [c.stage_of(i)[:2] for i in range(c.total_steps)] == [
+        ("prior", 0),
+        ("prior", 1),
+        ("monocular", 0),
+        ("monocular", 1),
+        ("monocular", 2),
+        ("temporal", 0),
+    ]
+
+
+def test_mirrored_frames_keep_an_exact_depth_target(tiny_train_data):
+    batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    batch["intrinsics"][:, :, 0, 2] += 3.0  # an off-centre principal point must be mirrored too
+    mirrored = mirror_frames(batch, torch.tensor([True]))
+    torch.testing.assert_close(mirrored["images"], batch["images"].flip(-1))
+    w = batch["images"].shape[-1]
+    assert float(mirrored["intrinsics"][0, 0, 0, 2]) == w - float(batch["intrinsics"][0, 0, 0, 2])
+    target, valid = downsample_depth_to_range(batch["depth"][0], batch["intrinsics"][0])
+    target_m, valid_m = downsample_depth_to_range(mirrored["depth"][0], mirrored["intrinsics"][0])
+    assert torch.equal(valid_m, valid.flip(-1))
+    torch.testing.assert_close(target_m, target.flip(-1), rtol=1e-6, atol=1e-6)
+    untouched = mirror_frames(batch, torch.tensor([False]))
+    assert all(torch.equal(untouched[k], batch[k]) for k in ("images", "depth", "intrinsics"))
+
+
 def test_resume_is_exact(tiny_train_data, tmp_path):
-    """Train 4 steps (2 monocular + 2 temporal) at once == 1 + (interrupt) 3 more, resumed."""
-    kw = dict(monocular_steps=2, temporal_steps=2, clip_length=2)
+    """Train 6 steps (2 prior + 2 monocular + 2 temporal) at once == 1 + (interrupt) 5 more, resumed."""
+    kw = dict(prior_steps=2, prior_batch_size=2, monocular_steps=2, temporal_steps=2, clip_length=2)
     full = Trainer(_config(tiny_train_data, tmp_path / "full", **kw))
     full.run()
     part = Trainer(_config(tiny_train_data, tmp_path / "part", max_steps_this_run=1, **kw))
@@ -62,7 +109,7 @@ def test_resume_is_exact(tiny_train_data, tmp_path):
     resumed = Trainer(_config(tiny_train_data, tmp_path / "part", **kw))
     assert resumed.step == 1
     resumed.run()
-    assert resumed.step == 4
+    assert resumed.step == 6
     for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)
     # the shipped checkpoint loads and holds the trained weights
@@ -82,6 +129,10 @@ def test_config_checks(tiny_train_data, tmp_path):
         _config(tiny_train_data, tmp_path, preset="gpocc", temporal_steps=2)
     with pytest.raises(ValueError, match="clip_length"):
         _config(tiny_train_data, tmp_path, temporal_steps=2, clip_length=9)
+    with pytest.raises(ValueError, match="prior_batch_size"):
+        _config(tiny_train_data, tmp_path, prior_steps=2, prior_batch_size=0)
+    with pytest.raises(ValueError, match="prior_steps"):
+        _config(tiny_train_data, tmp_path, prior_steps=-1)
     with pytest.raises(ValueError, match="unknown fields"):
         _config(tiny_train_data, tmp_path, model_overrides={"bogus": 1})
     with pytest.raises(ValueError, match="unknown keys"):
@@ -134,7 +185,14 @@ def _ddp_worker(rank: int, world: int, port: int, config_dict: dict, out: str) -
 
 def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
     config = _config(
-        tiny_train_data, tmp_path / "run", monocular_steps=2, temporal_steps=1, clip_length=2, device="cpu"
+        tiny_train_data,
+        tmp_path / "run",
+        prior_steps=1,
+        prior_batch_size=2,
+        monocular_steps=2,
+        temporal_steps=1,
+        clip_length=2,
+        device="cpu",
     )
     mp.spawn(_ddp_worker, args=(2, _free_port(), config.to_dict(), str(tmp_path)), nprocs=2, join=True)
     a = torch.load(tmp_path / "rank0.pt", weights_only=True)
@@ -146,7 +204,7 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
         torch.testing.assert_close(a[k], b[k], rtol=0, atol=1e-6, msg=k)
         moved += int(not torch.allclose(a[k], init[k]))
     assert moved > len(a) // 2  # the weights did train
-    assert load_checkpoint(tmp_path / "run" / "model.pt").extra["step"] == 3
+    assert load_checkpoint(tmp_path / "run" / "model.pt").extra["step"] == 4  # 1 prior + 2 + 1
 
 
 def test_train_function_returns_the_checkpoint(tiny_train_data, tmp_path):
