@@ -55,16 +55,26 @@ def _previous_shards(config: DatasetConfig) -> dict[int, dict[str, Any]]:
         old = json.loads(path.read_text())
     except ValueError as err:
         raise DatasetError(f"{path} is not readable JSON ({err}); delete it to rebuild from scratch") from err
-    if old.get("config") != config.content_dict():
+    new = config.content_dict()
+    old_config = dict(old.get("config") or {})
+    # Growing (or shrinking) ``num_scenes`` keeps every shard whose sequences are unchanged: a shard's
+    # bytes depend only on the other fields and on the sequences it holds.
+    if {k: v for k, v in old_config.items() if k != "num_scenes"} != {
+        k: v for k, v in new.items() if k != "num_scenes"
+    }:
         raise DatasetError(
             f"{config.out_path} holds a data set built with another config; use another --out or delete it. "
-            f"old: {old.get('config')}, new: {config.content_dict()}"
+            f"old: {old.get('config')}, new: {new}"
         )
     keep = {}
     for entry in old.get("shards", []):
         f = config.out_path / entry["file"]
         index = int(entry["index"])
-        if f.is_file() and sha256_of(f) == entry["sha256"]:
+        if list(entry.get("sequences", [])) != list(config.shard_sequences(index)):
+            logger.info(
+                "shard %s holds other sequences at num_scenes=%d: rebuilding it", f, config.num_scenes
+            )
+        elif f.is_file() and sha256_of(f) == entry["sha256"]:
             keep[index] = entry
         else:
             logger.warning("shard %s is missing or damaged: rebuilding it", f)

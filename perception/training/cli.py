@@ -41,6 +41,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--prior-steps", type=int, default=d.prior_steps, help="stage 0: the prior alone on the depth loss"
     )
     p.add_argument("--prior-batch-size", type=int, default=d.prior_batch_size, help="frames per stage-0 step")
+    p.add_argument("--prior-lr", type=float, default=None, help="peak lr of stage 0 (default: --lr)")
     p.add_argument("--monocular-steps", type=int, default=d.monocular_steps)
     p.add_argument("--temporal-steps", type=int, default=d.temporal_steps)
     p.add_argument("--clip-length", type=int, default=d.clip_length)
@@ -73,6 +74,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         init_checkpoint=args.init,
         prior_steps=args.prior_steps,
         prior_batch_size=args.prior_batch_size,
+        prior_lr=args.prior_lr,
         monocular_steps=args.monocular_steps,
         temporal_steps=args.temporal_steps,
         clip_length=args.clip_length,

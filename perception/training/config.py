@@ -38,6 +38,7 @@ class TrainConfig:
         prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth Huber loss (frames,
             ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
         prior_batch_size: Frames per process and stage-0 step.
+        prior_lr: Peak learning rate of stage 0 (None = ``lr``).
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -67,6 +68,7 @@ class TrainConfig:
     init_checkpoint: str | None = None
     prior_steps: int = 0
     prior_batch_size: int = 8
+    prior_lr: float | None = None
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -112,6 +114,8 @@ class TrainConfig:
             raise ValueError(
                 f"TrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
             )
+        if self.prior_lr is not None and not self.prior_lr > 0:
+            raise ValueError(f"TrainConfig.prior_lr must be > 0 or None, got {self.prior_lr}")
         if self.weight_decay < 0 or not self.grad_clip > 0:
             raise ValueError(
                 f"TrainConfig: need weight_decay >= 0 and grad_clip > 0, got {self.weight_decay}, {self.grad_clip}"

@@ -193,7 +193,8 @@ class Trainer:
     def train_step(self) -> dict[str, float]:
         c = self.config
         stage, stage_step, stage_len = c.stage_of(self.step)
-        lr = c.lr * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
+        peak = c.prior_lr if stage == "prior" and c.prior_lr is not None else c.lr
+        lr = peak * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
         for group in self.optimizer.param_groups:
             group["lr"] = lr
         batch = self._batch(stage, stage_step)

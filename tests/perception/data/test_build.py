@@ -56,6 +56,24 @@ def test_resume_rebuilds_only_missing_and_damaged_shards(tiny_dataset, tmp_path)
     verify_shards(root, read_manifest(root))
 
 
+def test_resume_with_more_scenes_keeps_the_built_shards(tiny_dataset, tmp_path):
+    """Growing num_scenes: the old shards are kept as they are, the new ones equal a fresh build's."""
+    import shutil
+
+    n = tiny_dataset.num_scenes
+    root = tmp_path / "grow"
+    shutil.copytree(tiny_dataset.out_path, root)
+    mtime = (root / shard_name(0)).stat().st_mtime_ns
+    build_dataset(tiny_config(root, num_scenes=n + 1), resume=True, progress=False)
+    assert (root / shard_name(0)).stat().st_mtime_ns == mtime
+    manifest = read_manifest(root)
+    assert manifest["complete"] and manifest["num_sequences"] == n + 1
+    fresh = tiny_config(tmp_path / "fresh", num_scenes=n + 1)
+    build_dataset(fresh, progress=False)
+    assert _shas(root) == _shas(fresh.out_path)
+    verify_shards(root, manifest)
+
+
 def test_existing_data_set_needs_resume(tiny_dataset):
     with pytest.raises(DatasetError, match="resume"):
         build_dataset(tiny_config(tiny_dataset.out_path), progress=False)

@@ -61,7 +61,9 @@ def _prior_loss(model, data) -> float:
 
 def test_prior_stage_trains_only_the_prior_and_lowers_the_depth_loss(tiny_train_data, tmp_path):
     trainer = Trainer(
-        _config(tiny_train_data, tmp_path, prior_steps=15, prior_batch_size=4, monocular_steps=0, lr=3e-3)
+        _config(
+            tiny_train_data, tmp_path, prior_steps=15, prior_batch_size=4, monocular_steps=0, prior_lr=3e-3
+        )
     )
     before_state = {k: v.clone() for k, v in trainer.model.state_dict().items()}
     before = _prior_loss(trainer.model, tiny_train_data)
@@ -131,6 +133,8 @@ def test_config_checks(tiny_train_data, tmp_path):
         _config(tiny_train_data, tmp_path, temporal_steps=2, clip_length=9)
     with pytest.raises(ValueError, match="prior_batch_size"):
         _config(tiny_train_data, tmp_path, prior_steps=2, prior_batch_size=0)
+    with pytest.raises(ValueError, match="prior_lr"):
+        _config(tiny_train_data, tmp_path, prior_steps=2, prior_lr=0.0)
     with pytest.raises(ValueError, match="prior_steps"):
         _config(tiny_train_data, tmp_path, prior_steps=-1)
     with pytest.raises(ValueError, match="unknown fields"):
