@@ -1,10 +1,16 @@
-"""Which voxels a frame observed, from its predicted depth (the learned mapper's ``observed``).
+"""Which voxels a frame observed, and which points it saw as free space, from its predicted depth.
 
 A voxel counts as observed by a frame when its centre projects inside the image with z > 0 and lies
 no farther along its ray than the predicted surface at that pixel plus ``margin`` (seen as free
 space up to the surface, and the surface itself). Only the voxels of the grid inside the bounding
 box of the frustum (capped at the largest predicted range) are tested, so the cost follows the
 frustum, not the scene.
+
+A point lies in the frame's *free space* (:func:`in_free_space`, the learned mapper's optional
+free-space carving) when it projects inside the image with z > 0 and lies more than ``margin``
+in front of every predicted surface of the 3 x 3 range cells around its own: at a depth edge a
+cell's range belongs to the nearer or the farther surface, and the minimum keeps a point just in
+front of the farther one from being carved because of a blurred edge.
 """
 
 from __future__ import annotations
@@ -82,3 +88,55 @@ def frustum_observed_reference(
             r = range_map[int(v * h / intrinsics.height), int(u * w / intrinsics.width)]
             out[i] = np.sqrt(x * x + y * y + z * z) <= r + margin
     return out.reshape(grid.shape)
+
+
+def _min_filter3(a: np.ndarray) -> np.ndarray:  # [h, w] -> [h, w], minimum over the 3 x 3 neighbourhood
+    p = np.pad(a, 1, mode="edge")
+    h, w = a.shape
+    return np.min([p[i : i + h, j : j + w] for i in range(3) for j in range(3)], axis=0)
+
+
+def in_free_space(
+    points: np.ndarray,  # [N, 3] world
+    intrinsics: CameraIntrinsics,  # full-resolution intrinsics of the frame
+    cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
+    range_map: np.ndarray,  # [h, w] range along the ray, metres, at 1 / (W / w) of the image resolution
+    margin: float,
+) -> np.ndarray:  # -> [N] bool
+    """Which points the frame saw as free space (see the module docstring)."""
+    h, w = range_map.shape
+    nearest = _min_filter3(np.asarray(range_map, dtype=np.float64))
+    R, t = cam_to_world[:3, :3], cam_to_world[:3, 3]
+    p = (np.asarray(points, dtype=np.float64) - t) @ R  # world -> camera: R^T (x - t)
+    z = p[:, 2]
+    front = z > 1e-6
+    safe_z = np.where(front, z, 1.0)
+    u = np.where(front, intrinsics.fx * p[:, 0] / safe_z + intrinsics.cx, -1.0)
+    v = np.where(front, intrinsics.fy * p[:, 1] / safe_z + intrinsics.cy, -1.0)
+    inside = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+    uq = np.clip((u * w / intrinsics.width).astype(np.int64), 0, w - 1)
+    vq = np.clip((v * h / intrinsics.height).astype(np.int64), 0, h - 1)
+    return inside & (np.linalg.norm(p, axis=-1) < nearest[vq, uq] - margin)
+
+
+def in_free_space_reference(
+    points: np.ndarray,
+    intrinsics: CameraIntrinsics,
+    cam_to_world: np.ndarray,
+    range_map: np.ndarray,
+    margin: float,
+) -> np.ndarray:  # -> [N] bool
+    """One point and one neighbourhood at a time (slow; tests only)."""
+    h, w = range_map.shape
+    out = np.zeros(len(points), dtype=bool)
+    for i, q in enumerate(np.asarray(points, dtype=np.float64)):
+        x, y, z = (q - cam_to_world[:3, 3]) @ cam_to_world[:3, :3]
+        if z <= 1e-6:
+            continue
+        u, v = intrinsics.fx * x / z + intrinsics.cx, intrinsics.fy * y / z + intrinsics.cy
+        if not (0 <= u < intrinsics.width and 0 <= v < intrinsics.height):
+            continue
+        r, c = int(v * h / intrinsics.height), int(u * w / intrinsics.width)
+        window = range_map[max(r - 1, 0) : r + 2, max(c - 1, 0) : c + 2]
+        out[i] = np.sqrt(x * x + y * y + z * z) < float(window.min()) - margin
+    return out

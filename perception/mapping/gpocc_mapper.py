@@ -6,6 +6,13 @@ The model returns pruned Gaussians in the world frame; each frame's set is fused
 :class:`~perception.memory.GaussianMemory` (sec:online). ``occupancy(region)`` splats the memory on
 the region (sec:gs2occ).
 
+Free-space carving (``free_space_carving``, off by default; not in the paper, training-free): before
+a frame's Gaussians are fused, the memory Gaussians whose means that frame saw as free space - more
+than ``carving_margin`` in front of its predicted surfaces (:func:`~perception.mapping.frustum.
+in_free_space`) - are removed. The paper's memory only adds and fuses, so a Gaussian once placed in
+front of a surface (a depth error, a volumetric guess later seen through) stays for the whole
+episode, and the embodied protocol scores exactly that free space.
+
 ``observed(region)``: a voxel is observed when some frame saw it - its centre projects into the
 image with z > 0 and lies no farther along the ray than the predicted surface + ``observed_margin``
 (:mod:`perception.mapping.frustum`, accumulated on the scene grid) - or when it holds the mean of
@@ -40,7 +47,7 @@ from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from perception.mapping.columns import BandColumns
-from perception.mapping.frustum import frustum_observed_indices
+from perception.mapping.frustum import frustum_observed_indices, in_free_space
 from perception.memory import GaussianMemory, MemoryConfig
 from perception.models.gpocc import GPOccModel
 
@@ -58,12 +65,16 @@ class GPOccMapperConfig:
     columns_rebuild_every: Steps between rebuilds from scratch of the running field sums behind
         :meth:`GPOccMapper.columns` (:class:`~perception.mapping.columns.BandColumns`); in between
         only the Gaussians that changed are splatted.
+    free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
+    carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
     """
 
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     image_size: tuple[int, int] | None = None
     observed_margin: float = 0.08
     columns_rebuild_every: int = 64
+    free_space_carving: bool = False
+    carving_margin: float = 0.24
 
     def __post_init__(self) -> None:
         if self.image_size is not None:
@@ -73,6 +84,12 @@ class GPOccMapperConfig:
                     f"GPOccMapperConfig.image_size must be (H, W), multiples of 8, got {self.image_size}"
                 )
             object.__setattr__(self, "image_size", size)
+        if not isinstance(self.free_space_carving, bool):
+            raise ValueError(
+                f"GPOccMapperConfig.free_space_carving must be a bool, got {self.free_space_carving!r}"
+            )
+        if not self.carving_margin >= 0:
+            raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         if not isinstance(self.columns_rebuild_every, int) or self.columns_rebuild_every < 1:
@@ -164,13 +181,16 @@ class GPOccMapper:
             out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
         self.invalidate()
         for v, frame in enumerate(frames):
+            cam_to_world = np.asarray(frame.cam_to_world, dtype=np.float64)
+            range_map = out.depth[0, v].float().cpu().numpy()
+            if self.config.free_space_carving and len(self.memory):
+                free = in_free_space(
+                    self._memory_means(), intr_objs[v], cam_to_world, range_map, self.config.carving_margin
+                )
+                self.memory.drop(torch.from_numpy(free))
             self.memory.update(out.gaussians_world[0][v])
             idx = frustum_observed_indices(
-                grid,
-                intr_objs[v],
-                np.asarray(frame.cam_to_world, dtype=np.float64),
-                out.depth[0, v].float().cpu().numpy(),
-                self.config.observed_margin,
+                grid, intr_objs[v], cam_to_world, range_map, self.config.observed_margin
             )
             self._observed[idx] = True
             self._observed_columns.reshape(-1)[idx // grid.shape[2]] = True  # flat (x, y, z) -> (x, y)

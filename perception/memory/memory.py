@@ -152,6 +152,27 @@ class GaussianMemory:
         logger.debug("memory update: %s", stats)
         return stats
 
+    def drop(self, mask: Tensor) -> int:
+        """Remove the Gaussians where ``mask`` is set; returns how many.
+
+        Args:
+            mask: ``[len(self)]`` bool over the Gaussians in the order of :attr:`gaussians`.
+        """
+        slots = self._store.alive_indices()
+        if mask.shape != slots.shape or mask.dtype != torch.bool:
+            raise ValueError(
+                f"GaussianMemory.drop: mask must be [{len(slots)}] bool (one per Gaussian), got "
+                f"{list(mask.shape)} {mask.dtype}"
+            )
+        gone = slots[mask.to(slots.device)]
+        if gone.numel():
+            self._store.remove(gone)
+            self._search.remove(gone)
+            if self._budget is not None:
+                self._budget.remove(gone)
+            self._maybe_compact()
+        return int(gone.numel())
+
     def _rehash(self, slots: Tensor, means: Tensor) -> None:
         """(Re)insert slots whose means are new or moved into the hashes."""
         self._search.insert(slots, search_cell_keys(means, self._search_cell))

@@ -8,7 +8,12 @@ from gpocc_env.core.camera import CameraIntrinsics, pose_from_yaw_pitch
 from gpocc_env.mappers.protocol import Mapper
 from perception.checkpoints import save_checkpoint
 from perception.mapping import GPOccMapper, GPOccMapperConfig
-from perception.mapping.frustum import frustum_observed_indices, frustum_observed_reference
+from perception.mapping.frustum import (
+    frustum_observed_indices,
+    frustum_observed_reference,
+    in_free_space,
+    in_free_space_reference,
+)
 from perception.models import GPOccModel, preset
 from tests.perception.mapping.rig import SCENE, SMALL, make_frames, make_mapper
 
@@ -75,3 +80,46 @@ def test_factory_builds_the_gpocc_mapper(tmp_path):
     assert isinstance(mapper, GPOccMapper) and mapper.config.image_size == (32, 32)
     with pytest.raises(ValueError, match="unknown keys"):
         GPOccMapper.from_checkpoint(path, image_sise=(32, 32))
+
+
+def test_free_space_test_matches_the_one_point_reference():
+    intr = CameraIntrinsics.from_hfov(80.0, 32, 24)
+    pose = pose_from_yaw_pitch(np.array([0.3, 0.2, 1.1]), yaw=0.3, pitch=-0.3)
+    gen = np.random.default_rng(1)
+    rng = 0.5 + 2.5 * gen.random((6, 8))
+    # camera-frame points over (and a little beyond) the image, 0.1..3 m deep, some behind the camera
+    u, v = gen.uniform(-4, 36, 400), gen.uniform(-4, 28, 400)
+    z = gen.uniform(0.1, 3.0, 400) * np.where(gen.random(400) < 0.1, -1.0, 1.0)
+    cam = np.stack([(u - intr.cx) / intr.fx * z, (v - intr.cy) / intr.fy * z, z], -1)
+    points = cam @ pose[:3, :3].T + pose[:3, 3]
+    fast = in_free_space(points, intr, pose, rng, margin=0.2)
+    ref = in_free_space_reference(points, intr, pose, rng, margin=0.2)
+    assert 20 < fast.sum() < len(points) - 20  # both outcomes occur
+    np.testing.assert_array_equal(fast, ref)
+
+
+def test_carving_removes_memory_gaussians_seen_as_free_space(tmp_path):
+    """Flat measured depth 1.5 m (sensor-depth prior): a mean 0.8 m ahead is carved, one behind is kept."""
+    from perception.gaussians import Gaussians
+
+    mapper = _mapper(tmp_path, "gpocc", prior="sensor_depth", mapper_kwargs={"free_space_carving": True})
+    mapper.reset(SCENE)
+    frame = _frames(0, cameras=1)
+    pose = frame[0].cam_to_world
+    ahead = pose[:3, 3] + 0.8 * pose[:3, 2]  # on the optical axis, in front of the surface
+    behind = pose[:3, 3] + 2.5 * pose[:3, 2]  # beyond the measured surface
+    aside = pose[:3, 3] - 0.8 * pose[:3, 2]  # behind the camera: not seen
+    means = torch.tensor(np.stack([ahead, behind, aside]), dtype=torch.float32)
+    n = len(means)
+    identity = torch.tensor([[1.0, 0.0, 0.0, 0.0]]).repeat(n, 1)
+    mapper.memory.update(
+        Gaussians(means, torch.full((n, 3), 0.03), identity, torch.ones(n), torch.zeros(n, 11))
+    )
+    before = {tuple(np.round(m, 4)) for m in mapper.memory.gaussians.means.numpy()}
+    mapper.update(frame)
+    after = {tuple(np.round(m, 4)) for m in mapper.memory.gaussians.means.numpy()}
+    assert tuple(np.round(ahead.astype(np.float32), 4)) in before
+    assert tuple(np.round(ahead.astype(np.float32), 4)) not in after
+    assert {tuple(np.round(p.astype(np.float32), 4)) for p in (behind, aside)} <= after
+    with pytest.raises(ValueError, match="carving_margin"):
+        GPOccMapperConfig(carving_margin=-1.0)

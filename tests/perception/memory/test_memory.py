@@ -185,3 +185,15 @@ def test_reset_empty_frames_and_bad_input():
         MemoryConfig(mode="grow")  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="unknown keys"):
         MemoryConfig.from_dict({"radius": 0.02})
+
+
+def test_drop_removes_the_masked_gaussians_and_frees_their_neighbourhood():
+    mem = GaussianMemory(MemoryConfig(), dtype=DT)
+    mem.update(make([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]]))
+    assert mem.drop(torch.tensor([False, True, False])) == 1
+    assert sorted(mem.gaussians.means[:, 0].tolist()) == [0.0, 2.0]
+    # the dropped one is gone from the neighbour hash too: a new Gaussian there is inserted, not fused
+    stats = mem.update(make([[1.0, 0, 0.005]]))
+    assert stats.num_inserted == 1 and stats.num_fused == 0 and len(mem) == 3
+    with pytest.raises(ValueError, match="one per Gaussian"):
+        mem.drop(torch.tensor([True]))
