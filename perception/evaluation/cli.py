@@ -18,7 +18,7 @@ from pathlib import Path
 
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
-from perception.evaluation.run import NO_PRUNING_NAME, ROLE_NAMES, EvalConfig, evaluate
+from perception.evaluation.run import CARVING_SUFFIX, NO_PRUNING_NAME, ROLE_NAMES, EvalConfig, evaluate
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -41,6 +41,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--no-pruning-of", default="gpocc", help="role re-evaluated without opacity pruning ('none' = skip)"
     )
     p.add_argument("--no-pruning-only", action="store_true", help="score only the no-pruning variant")
+    p.add_argument(
+        "--carving-of", default=None, help="role re-evaluated with the mapper's free-space carving on"
+    )
     p.add_argument("--no-baselines", action="store_true", help="skip the oracle and depth back-projection")
     p.add_argument("--frame-stride", type=int, default=1, help="monocular protocol: every N-th frame")
     p.add_argument("--max-sequences", type=int, default=None)
@@ -54,7 +57,13 @@ def merge_main(argv: list[str]) -> None:
     """``--merge OUT DIR1 DIR2 ...``: one report from the results.json of runs done in parallel."""
     out, *dirs = argv
     parts = [json.loads(Path(d, "results.json").read_text()) for d in dirs]
-    order = [OracleMethod.name, *ROLE_NAMES.values(), NO_PRUNING_NAME, DepthBackprojectionMethod.name]
+    order = [
+        OracleMethod.name,
+        *ROLE_NAMES.values(),
+        *(name + CARVING_SUFFIX for name in ROLE_NAMES.values()),
+        NO_PRUNING_NAME,
+        DepthBackprojectionMethod.name,
+    ]
     _, md = write_report(merge_results(parts, order), out)
     print(md.read_text())
 
@@ -85,6 +94,7 @@ def main(argv: list[str] | None = None) -> None:
         main=args.main,
         no_pruning_of=no_pruning,
         no_pruning_only=args.no_pruning_only,
+        carving_of=args.carving_of,
         baselines=not args.no_baselines,
         frame_stride=args.frame_stride,
         max_sequences=args.max_sequences,

@@ -2,7 +2,8 @@
 
 - :class:`ModelMethod`: a GPOcc / GPOcc++ checkpoint. Monocular: one frame, its Gaussians splatted on
   the local grid. Embodied: :class:`perception.mapping.GPOccMapper` (cache + Gaussian memory).
-  ``prune_tau`` overrides the checkpoint's opacity pruning (0 = the "without opacity pruning" ablation).
+  ``prune_tau`` overrides the checkpoint's opacity pruning (0 = the "without opacity pruning" ablation);
+  ``mapper_config`` sets the embodied mapper (e.g. free-space carving).
 - :class:`OracleMethod`: :class:`gpocc_env.mappers.OracleMapper` on the rendered depth and labels
   (exact surfaces and classes: the upper bound of any mapper that sees only surfaces).
 - :class:`DepthBackprojectionMethod`: the model's predicted surface points (the ray anchors at the
@@ -24,7 +25,7 @@ from gpocc_env.mappers.protocol import Frame, Mapper
 from gpocc_env.mappers.raycast import flat_voxel_index
 from perception.checkpoints import load_checkpoint
 from perception.evaluation.protocols import EvalFrame
-from perception.mapping import GPOccMapper
+from perception.mapping import GPOccMapper, GPOccMapperConfig
 from perception.models import GPOccModel
 
 
@@ -48,10 +49,17 @@ def load_model(path: str | Path, prune_tau: float | None = None, device: str = "
 class ModelMethod:
     """A learned model under both protocols (see the module docstring)."""
 
-    def __init__(self, name: str, model: GPOccModel, device: str = "cpu") -> None:
+    def __init__(
+        self,
+        name: str,
+        model: GPOccModel,
+        device: str = "cpu",
+        mapper_config: GPOccMapperConfig | None = None,
+    ) -> None:
         self.name = name
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
+        self.mapper_config = mapper_config
 
     def predict_local(self, item: EvalFrame) -> np.ndarray:
         img, k, pose = _frame_tensors(item.frame, self.device)
@@ -61,7 +69,7 @@ class ModelMethod:
         return out.occupancy[0, 0].argmax(-1).to(torch.uint8).cpu().numpy()
 
     def new_mapper(self) -> Mapper:
-        return GPOccMapper(self.model, device=self.device)
+        return GPOccMapper(self.model, self.mapper_config, device=self.device)
 
 
 class OracleMethod:

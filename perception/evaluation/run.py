@@ -21,6 +21,7 @@ from perception.data.shards import read_manifest
 from perception.evaluation.methods import DepthBackprojectionMethod, ModelMethod, OracleMethod, load_model
 from perception.evaluation.protocols import evaluate_embodied, evaluate_monocular
 from perception.evaluation.report import write_report
+from perception.mapping import GPOccMapperConfig
 
 logger = logging.getLogger(__name__)
 
@@ -32,6 +33,7 @@ ROLE_NAMES: dict[str, str] = {
     "gpocc_pp": "GPOcc++",
 }
 NO_PRUNING_NAME = "w/o opacity pruning"
+CARVING_SUFFIX = " + free-space carving"  # row of ``carving_of``: ROLE_NAMES[role] + this
 
 
 @dataclass(frozen=True)
@@ -44,6 +46,8 @@ class EvalConfig:
     no_pruning_of: Role evaluated again with opacity pruning off (None = skip).
     no_pruning_only: Score only that no-pruning variant, not the checkpoints themselves (to split a
         long evaluation over parallel processes; merge them with ``cli --merge``).
+    carving_of: Role evaluated again with the mapper's free-space carving on (None = skip); the
+        monocular protocol has no memory, so that row repeats the role's own there.
     baselines: Also run the oracle mapper and depth back-projection.
     frame_stride: Monocular protocol: score every ``frame_stride``-th frame of each sequence.
     max_sequences: Use the first N sequences (None = all).
@@ -58,6 +62,7 @@ class EvalConfig:
     main: str = "gpocc_pp"
     no_pruning_of: str | None = "gpocc"
     no_pruning_only: bool = False
+    carving_of: str | None = None
     baselines: bool = True
     frame_stride: int = 1
     max_sequences: int | None = None
@@ -79,6 +84,8 @@ class EvalConfig:
             raise ValueError(
                 f"EvalConfig.no_pruning_of={self.no_pruning_of!r} must be one of {roles} or None"
             )
+        if self.carving_of is not None and self.carving_of not in roles:
+            raise ValueError(f"EvalConfig.carving_of={self.carving_of!r} must be one of {roles} or None")
         if self.no_pruning_only and (self.no_pruning_of is None or self.baselines):
             raise ValueError("EvalConfig.no_pruning_only needs no_pruning_of set and baselines=False")
         if self.frame_stride < 1 or (self.max_sequences is not None and self.max_sequences < 1):
@@ -115,6 +122,17 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
             ModelMethod(NO_PRUNING_NAME, load_model(path, prune_tau=0.0, device=config.device), config.device)
         )
         params[NO_PRUNING_NAME] = models[config.no_pruning_of].num_parameters()["total"]
+    if config.carving_of is not None:
+        name = ROLE_NAMES[config.carving_of] + CARVING_SUFFIX
+        methods.append(
+            ModelMethod(
+                name,
+                models[config.carving_of],
+                config.device,
+                mapper_config=GPOccMapperConfig(free_space_carving=True),
+            )
+        )
+        params[name] = models[config.carving_of].num_parameters()["total"]
     if config.baselines:
         name = DepthBackprojectionMethod.name
         methods.append(

@@ -40,6 +40,7 @@ def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
         out_dir=str(tmp_path),
         checkpoints=(("gpocc", tiny_checkpoints["gpocc"]), ("gpocc_pp", tiny_checkpoints["gpocc_pp"])),
         frame_stride=3,
+        carving_of="gpocc_pp",
         progress=False,
     )
     results = evaluate(config)
@@ -47,10 +48,14 @@ def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
         "Oracle mapper (upper bound)",
         "GPOcc",
         "GPOcc++",
+        "GPOcc++ + free-space carving",
         "w/o opacity pruning",
         "Depth back-projection",
     }
     assert set(results["monocular"]) == names and set(results["embodied"]) == names
+    # no memory in the monocular protocol: the carving row repeats its model's
+    mono = results["monocular"]
+    assert mono["GPOcc++ + free-space carving"]["iou"] == mono["GPOcc++"]["iou"]
     loaded = json.loads((tmp_path / "results.json").read_text())
     assert loaded["monocular"]["GPOcc"]["iou"] == pytest.approx(results["monocular"]["GPOcc"]["iou"])
     md = (tmp_path / "results.md").read_text()
@@ -65,6 +70,14 @@ def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
 
 
 def test_eval_config_checks(tiny_checkpoints, tmp_path):
+    with pytest.raises(ValueError, match="carving_of"):
+        EvalConfig(
+            data_dir=".",
+            out_dir=".",
+            checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
+            main="gpocc",
+            carving_of="gpocc_pp",
+        )
     with pytest.raises(ValueError, match="unknown roles"):
         EvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
     with pytest.raises(FileNotFoundError, match="does not exist"):
