@@ -74,6 +74,18 @@ def test_resume_with_more_scenes_keeps_the_built_shards(tiny_dataset, tmp_path):
     verify_shards(root, manifest)
 
 
+def test_resume_with_more_scenes_rebuilds_a_partial_last_shard(tmp_path):
+    """2 sequences per shard: growing 3 -> 4 scenes keeps shard 0 and rebuilds shard 1 ([2] -> [2, 3])."""
+    root = tmp_path / "partial"
+    build_dataset(tiny_config(root, num_scenes=3, sequences_per_shard=2), progress=False)
+    mtime = (root / shard_name(0)).stat().st_mtime_ns
+    build_dataset(tiny_config(root, num_scenes=4, sequences_per_shard=2), resume=True, progress=False)
+    manifest = read_manifest(root)
+    assert (root / shard_name(0)).stat().st_mtime_ns == mtime
+    assert [e["sequences"] for e in manifest["shards"]] == [[0, 1], [2, 3]]
+    verify_shards(root, manifest)
+
+
 def test_existing_data_set_needs_resume(tiny_dataset):
     with pytest.raises(DatasetError, match="resume"):
         build_dataset(tiny_config(tiny_dataset.out_path), progress=False)
