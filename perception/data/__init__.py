@@ -7,6 +7,7 @@ from perception.data.config import DatasetConfig
 from perception.data.datasets import (
     ClipDataset,
     FrameDataset,
+    PriorFrameDataset,
     SequenceDataset,
     frames_to_tensors,
     local_grids_of,
@@ -19,6 +20,7 @@ __all__ = [
     "DatasetConfig",
     "DatasetError",
     "FrameDataset",
+    "PriorFrameDataset",
     "SequenceDataset",
     "build_dataset",
     "build_sequence",

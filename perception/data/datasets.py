@@ -1,6 +1,8 @@
 """Torch data sets over a built data set folder: monocular frames, clips of frames, whole sequences.
 
 - :class:`FrameDataset` (Occ-ScanNet, monocular protocol / stage-1 training): one frame per item.
+- :class:`PriorFrameDataset` (stage-0 training of the prior): the same frames, RGB-D only, every
+  decoded sequence kept in memory.
 - :class:`ClipDataset` (stage-2 temporal training): ``T`` consecutive frames of a sequence per item.
 - :class:`SequenceDataset` (EmbodiedOcc-ScanNet, embodied protocol): a whole sequence with its scene
   grid, scene labels and the per-frame observed masks.
@@ -36,9 +38,9 @@ FRAME_KEYS: tuple[str, ...] = (
 
 
 class _ShardIndex:
-    """Where each sequence lives, plus an LRU cache of decoded sequences."""
+    """Where each sequence lives, plus an LRU cache of decoded sequences (``cache_size=None``: keep all)."""
 
-    def __init__(self, root: str | Path, cache_size: int = 4) -> None:
+    def __init__(self, root: str | Path, cache_size: int | None = 4) -> None:
         self.root = Path(root)
         self.manifest = read_manifest(self.root)
         self.config = self.manifest["config"]
@@ -59,7 +61,7 @@ class _ShardIndex:
         if hit is None:
             hit = read_sequence(self.shard_of[sequence], sequence, keys)
             self._cache[key] = hit
-            while len(self._cache) > self._cache_size:
+            while self._cache_size is not None and len(self._cache) > self._cache_size:
                 self._cache.popitem(last=False)
         else:
             self._cache.move_to_end(key)
@@ -124,6 +126,35 @@ class FrameDataset(ClipDataset):
 
     def __init__(self, root: str | Path) -> None:
         super().__init__(root, clip_length=1)
+
+
+PRIOR_KEYS: tuple[str, ...] = ("rgb", "depth", "intrinsics")
+
+
+class PriorFrameDataset(Dataset):
+    """:class:`FrameDataset`'s frames, in the same order, with only ``images``, ``depth`` and ``intrinsics``.
+
+    Stage 0 draws its frames at random over the whole set, and decoding a whole sequence for every
+    drawn frame (the small LRU cache rarely hits) dominated its step. Here each sequence's RGB-D is
+    decoded once and kept: about 114 KB per 128 x 128 frame, 1.6 GB for 14,400 frames.
+    """
+
+    def __init__(self, root: str | Path) -> None:
+        self.index = _ShardIndex(root, cache_size=None)
+        self.items = [(s, f) for s in self.index.sequences for f in range(self.index.frames)]
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        sequence, frame = self.items[i]
+        arrays = self.index.load(sequence, PRIOR_KEYS)
+        rgb = torch.from_numpy(arrays["rgb"][frame : frame + 1].copy())
+        return {
+            "images": rgb.permute(0, 3, 1, 2).float() / 255.0,  # [1, 3, H, W] in [0, 1]
+            "depth": torch.from_numpy(arrays["depth"][frame : frame + 1].copy()),  # [1, H, W] z-depth, metres
+            "intrinsics": torch.from_numpy(arrays["intrinsics"][frame : frame + 1].copy()),  # [1, 3, 3]
+        }
 
 
 class SequenceDataset(Dataset):

@@ -30,7 +30,7 @@ from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
 from perception.checkpoints import load_checkpoint, save_checkpoint
-from perception.data import ClipDataset, FrameDataset, local_grids_of
+from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, local_grids_of
 from perception.losses import LossConfig, depth_huber_loss, total_loss
 from perception.models import GPOccModel
 from perception.training.config import TrainConfig
@@ -160,8 +160,8 @@ class Trainer:
             if config.prior_steps:  # its own DDP wrapper: stage 0 leaves the heads without gradients
                 self.prior_module = DistributedDataParallel(self.prior_module, device_ids=ids)
         self.datasets: dict[str, Any] = {"monocular": FrameDataset(config.data_dir)}
-        if config.prior_steps:
-            self.datasets["prior"] = self.datasets["monocular"]
+        if config.prior_steps:  # the monocular frames, same order, RGB-D only and kept in memory
+            self.datasets["prior"] = PriorFrameDataset(config.data_dir)
         if config.temporal_steps:
             self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
         self.writer = self._writer() if self.dist.is_main else None

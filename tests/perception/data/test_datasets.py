@@ -9,7 +9,7 @@ from gpocc_env.core.camera import CameraIntrinsics
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, local_grid_for_pose
 from gpocc_env.scenes import scene_for_split
 from gpocc_env.voxels import frustum_mask, observed_mask, sample_local_grid, voxelize_scene
-from perception.data import ClipDataset, FrameDataset, SequenceDataset, local_grids_of
+from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, SequenceDataset, local_grids_of
 from perception.data.sequence import unpack_mask
 
 
@@ -24,6 +24,17 @@ def test_frame_dataset_shapes(tiny_dataset):
     assert item["intrinsics"].shape == (1, 3, 3) and item["cam_to_world"].shape == (1, 4, 4)
     assert item["local_labels"].shape == (1, *LOCAL_GRID_SHAPE) and item["local_labels"].dtype == torch.uint8
     assert item["frustum"].shape == (1, *LOCAL_GRID_SHAPE) and item["frustum"].dtype == torch.bool
+
+
+def test_prior_frames_are_the_monocular_frames_in_the_same_order(tiny_dataset):
+    frames, prior = FrameDataset(tiny_dataset.out_path), PriorFrameDataset(tiny_dataset.out_path)
+    assert len(prior) == len(frames)
+    for i in range(len(frames)):
+        a, b = frames[i], prior[i]
+        assert set(b) == {"images", "depth", "intrinsics"}
+        for k in b:
+            assert torch.equal(a[k], b[k]), (i, k)
+    assert len(prior.index._cache) == tiny_dataset.num_scenes  # every sequence decoded once, then kept
 
 
 def test_stored_ground_truth_matches_the_env(tiny_dataset):
