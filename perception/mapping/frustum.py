@@ -39,6 +39,27 @@ def _frustum_box(
     return np.clip(lo, 0, grid.shape), np.clip(hi, 0, grid.shape)
 
 
+def _project_to_range_cells(
+    points: np.ndarray,  # [N, 3] world
+    intrinsics: CameraIntrinsics,  # full-resolution intrinsics of the frame
+    cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
+    h: int,
+    w: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # -> ([N] m, [N] bool, [N] int64, [N] int64)
+    """``(distance to the camera, projects into the image with z > 0, row, column)`` of each point;
+    row and column index an ``h x w`` range map over the image (clipped where not inside)."""
+    p = (points - cam_to_world[:3, 3]) @ cam_to_world[:3, :3]  # world -> camera: R^T (x - t)
+    z = p[:, 2]
+    front = z > 1e-6
+    safe_z = np.where(front, z, 1.0)
+    u = np.where(front, intrinsics.fx * p[:, 0] / safe_z + intrinsics.cx, -1.0)
+    v = np.where(front, intrinsics.fy * p[:, 1] / safe_z + intrinsics.cy, -1.0)
+    inside = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
+    uq = np.clip((u * w / intrinsics.width).astype(np.int64), 0, w - 1)
+    vq = np.clip((v * h / intrinsics.height).astype(np.int64), 0, h - 1)
+    return np.linalg.norm(p, axis=-1), inside, vq, uq
+
+
 def frustum_observed_indices(
     grid: VoxelGridSpec,
     intrinsics: CameraIntrinsics,  # full-resolution intrinsics of the frame
@@ -53,17 +74,10 @@ def frustum_observed_indices(
     if np.any(hi <= lo):
         return np.zeros(0, dtype=np.int64)
     sub = grid.crop(lo, hi)
-    centres = sub.centers().reshape(-1, 3)
-    R, t = cam_to_world[:3, :3], cam_to_world[:3, 3]
-    p = (centres - t) @ R  # world -> camera: R^T (x - t)
-    z = p[:, 2]
-    front = z > 1e-6
-    u = np.where(front, intrinsics.fx * p[:, 0] / np.where(front, z, 1.0) + intrinsics.cx, -1.0)
-    v = np.where(front, intrinsics.fy * p[:, 1] / np.where(front, z, 1.0) + intrinsics.cy, -1.0)
-    inside = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
-    uq = np.clip((u * w / intrinsics.width).astype(np.int64), 0, w - 1)
-    vq = np.clip((v * h / intrinsics.height).astype(np.int64), 0, h - 1)
-    seen = inside & (np.linalg.norm(p, axis=-1) <= range_map[vq, uq] + margin)
+    dist, inside, vq, uq = _project_to_range_cells(
+        sub.centers().reshape(-1, 3), intrinsics, cam_to_world, h, w
+    )
+    seen = inside & (dist <= range_map[vq, uq] + margin)
     local = np.stack(np.unravel_index(np.nonzero(seen)[0], sub.shape), -1) + lo
     return np.ravel_multi_index(local.T, grid.shape).astype(np.int64)
 
@@ -106,17 +120,10 @@ def in_free_space(
     """Which points the frame saw as free space (see the module docstring)."""
     h, w = range_map.shape
     nearest = _min_filter3(np.asarray(range_map, dtype=np.float64))
-    R, t = cam_to_world[:3, :3], cam_to_world[:3, 3]
-    p = (np.asarray(points, dtype=np.float64) - t) @ R  # world -> camera: R^T (x - t)
-    z = p[:, 2]
-    front = z > 1e-6
-    safe_z = np.where(front, z, 1.0)
-    u = np.where(front, intrinsics.fx * p[:, 0] / safe_z + intrinsics.cx, -1.0)
-    v = np.where(front, intrinsics.fy * p[:, 1] / safe_z + intrinsics.cy, -1.0)
-    inside = front & (u >= 0) & (u < intrinsics.width) & (v >= 0) & (v < intrinsics.height)
-    uq = np.clip((u * w / intrinsics.width).astype(np.int64), 0, w - 1)
-    vq = np.clip((v * h / intrinsics.height).astype(np.int64), 0, h - 1)
-    return inside & (np.linalg.norm(p, axis=-1) < nearest[vq, uq] - margin)
+    dist, inside, vq, uq = _project_to_range_cells(
+        np.asarray(points, dtype=np.float64), intrinsics, cam_to_world, h, w
+    )
+    return inside & (dist < nearest[vq, uq] - margin)
 
 
 def in_free_space_reference(
