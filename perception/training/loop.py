@@ -95,13 +95,12 @@ class PriorStep(nn.Module):
         self.loss_config = loss
 
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
-        images = batch["images"].flatten(0, 1)  # [B*T, 3, H, W]
-        intrinsics = batch["intrinsics"].flatten(0, 1)  # [B*T, 3, 3] pixels
-        depth = batch["depth"].flatten(0, 1)  # [B*T, H, W] z-depth, metres
-        pred = self.prior(images, intrinsics).predicted_depth  # [B*T, 1, H/4, W/4] range
+        images, intrinsics = batch["images"], batch["intrinsics"]  # [B, T, 3, H, W]; [B, T, 3, 3] pixels
+        b, t = images.shape[:2]
+        pred = self.prior(images.flatten(0, 1), intrinsics.flatten(0, 1)).predicted_depth  # [B*T, 1, h, w]
         loss = depth_huber_loss(
-            pred[:, 0][:, None], depth[:, None], intrinsics[:, None], self.loss_config.huber_delta
-        )
+            pred.view(b, t, *pred.shape[-2:]), batch["depth"], intrinsics, self.loss_config.huber_delta
+        )  # batch["depth"]: [B, T, H, W] z-depth, metres
         return loss, {"total": loss.detach(), "depth": loss.detach()}
 
 
@@ -110,11 +109,14 @@ def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
 
     A mirrored frame is a valid frame of the mirrored scene, so the depth target stays exact.
     """
+
+    def mirrored(x: Tensor) -> Tensor:  # [B, ...] -> same, the flagged items flipped along the last axis
+        return torch.where(flip.view(-1, *([1] * (x.ndim - 1))), x.flip(-1), x)
+
     out = dict(batch)
     width = batch["images"].shape[-1]
-    f = flip.view(-1, *([1] * (batch["images"].ndim - 1)))
-    out["images"] = torch.where(f, batch["images"].flip(-1), batch["images"])
-    out["depth"] = torch.where(flip.view(-1, 1, 1, 1), batch["depth"].flip(-1), batch["depth"])
+    out["images"] = mirrored(batch["images"])
+    out["depth"] = mirrored(batch["depth"])
     k = batch["intrinsics"].clone()
     k[flip, :, 0, 2] = width - k[flip, :, 0, 2]
     out["intrinsics"] = k
