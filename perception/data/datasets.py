@@ -68,15 +68,23 @@ class _ShardIndex:
         return hit
 
 
-def frames_to_tensors(arrays: dict[str, np.ndarray], frames: slice) -> dict[str, torch.Tensor]:
-    """Model-ready tensors of ``frames`` of a decoded sequence (leading time axis kept)."""
+def rgbd_to_tensors(arrays: dict[str, np.ndarray], frames: slice) -> dict[str, torch.Tensor]:
+    """``images``, ``depth`` and ``intrinsics`` of ``frames`` of a decoded sequence (time axis kept)."""
     rgb = torch.from_numpy(arrays["rgb"][frames].copy())
-    t = rgb.shape[0]
-    frustum = unpack_mask(arrays["frustum_bits"][frames], LOCAL_GRID_SHAPE)
     return {
         "images": rgb.permute(0, 3, 1, 2).float() / 255.0,  # [T, 3, H, W] in [0, 1]
         "depth": torch.from_numpy(arrays["depth"][frames].copy()),  # [T, H, W] z-depth, metres
         "intrinsics": torch.from_numpy(arrays["intrinsics"][frames].copy()),  # [T, 3, 3]
+    }
+
+
+def frames_to_tensors(arrays: dict[str, np.ndarray], frames: slice) -> dict[str, torch.Tensor]:
+    """Model-ready tensors of ``frames`` of a decoded sequence (leading time axis kept)."""
+    out = rgbd_to_tensors(arrays, frames)
+    t = out["images"].shape[0]
+    frustum = unpack_mask(arrays["frustum_bits"][frames], LOCAL_GRID_SHAPE)
+    return {
+        **out,
         "cam_to_world": torch.from_numpy(arrays["cam_to_world"][frames].copy()),  # [T, 4, 4] world
         "local_grid_to_world": torch.from_numpy(arrays["local_grid_to_world"][frames].copy()),  # [T, 4, 4]
         "local_labels": torch.from_numpy(arrays["local_labels"][frames].copy()),  # [T, 60, 60, 36] uint8
@@ -148,13 +156,7 @@ class PriorFrameDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         sequence, frame = self.items[i]
-        arrays = self.index.load(sequence, PRIOR_KEYS)
-        rgb = torch.from_numpy(arrays["rgb"][frame : frame + 1].copy())
-        return {
-            "images": rgb.permute(0, 3, 1, 2).float() / 255.0,  # [1, 3, H, W] in [0, 1]
-            "depth": torch.from_numpy(arrays["depth"][frame : frame + 1].copy()),  # [1, H, W] z-depth, metres
-            "intrinsics": torch.from_numpy(arrays["intrinsics"][frame : frame + 1].copy()),  # [1, 3, 3]
-        }
+        return rgbd_to_tensors(self.index.load(sequence, PRIOR_KEYS), slice(frame, frame + 1))
 
 
 class SequenceDataset(Dataset):
