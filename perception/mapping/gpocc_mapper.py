@@ -299,7 +299,7 @@ class GPOccMapper:
         return occupied, observed
 
     def _memory_means(self) -> np.ndarray:  # -> [N, 3] float64 world
-        return self.memory.gaussians.means.detach().cpu().numpy().astype(np.float64)
+        return self.memory.means.detach().cpu().numpy().astype(np.float64)
 
     def _batch(self, frames: Sequence[Frame]):
         """Frames -> model tensors ``[1, V, ...]`` (resized when ``image_size`` is set) and intrinsics objects."""

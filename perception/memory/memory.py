@@ -103,6 +103,11 @@ class GaussianMemory:
         """All memory Gaussians (world frame), a copy."""
         return self._store.read(self._store.alive_indices())
 
+    @property
+    def means(self) -> Tensor:  # -> [N, 3] world, in the order of :attr:`gaussians`
+        """The memory Gaussians' means alone, a copy (cheaper than :attr:`gaussians` when only they are needed)."""
+        return self._store.means(self._store.alive_indices())
+
     # --- update ------------------------------------------------------------------------------------
     def update(self, frame_gaussians: Gaussians) -> UpdateStats:
         """Fuse one frame's Gaussians (world frame) into the memory (sec:online).

@@ -42,6 +42,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--prior-batch-size", type=int, default=d.prior_batch_size, help="frames per stage-0 step")
     p.add_argument("--prior-lr", type=float, default=None, help="peak lr of stage 0 (default: --lr)")
+    p.add_argument(
+        "--freeze-prior",
+        action="store_true",
+        help="keep the geometry prior fixed in the occupancy stages (start from a stage-0 run with --init)",
+    )
     p.add_argument("--monocular-steps", type=int, default=d.monocular_steps)
     p.add_argument("--temporal-steps", type=int, default=d.temporal_steps)
     p.add_argument("--clip-length", type=int, default=d.clip_length)
@@ -75,6 +80,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         prior_steps=args.prior_steps,
         prior_batch_size=args.prior_batch_size,
         prior_lr=args.prior_lr,
+        freeze_prior=args.freeze_prior,
         monocular_steps=args.monocular_steps,
         temporal_steps=args.temporal_steps,
         clip_length=args.clip_length,

@@ -39,6 +39,10 @@ class TrainConfig:
             ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
         prior_batch_size: Frames per process and stage-0 step.
         prior_lr: Peak learning rate of stage 0 (None = ``lr``).
+        freeze_prior: Keep the geometry prior's weights fixed in the occupancy stages, as the paper's
+            pretrained priors are a fixed foundation for the heads; the depth loss is still computed
+            and logged but moves nothing. Needs ``prior_steps = 0``: train stage 0 in its own run
+            and start this one from it (``init_checkpoint``).
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -69,6 +73,7 @@ class TrainConfig:
     prior_steps: int = 0
     prior_batch_size: int = 8
     prior_lr: float | None = None
+    freeze_prior: bool = False
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -116,6 +121,13 @@ class TrainConfig:
             )
         if self.prior_lr is not None and not self.prior_lr > 0:
             raise ValueError(f"TrainConfig.prior_lr must be > 0 or None, got {self.prior_lr}")
+        if not isinstance(self.freeze_prior, bool):
+            raise ValueError(f"TrainConfig.freeze_prior must be a bool, got {self.freeze_prior!r}")
+        if self.freeze_prior and self.prior_steps:
+            raise ValueError(
+                "TrainConfig: freeze_prior=True with prior_steps > 0 would freeze the prior stage 0 trains; "
+                "run stage 0 alone, then start the occupancy run from its model.pt (init_checkpoint)"
+            )
         if self.weight_decay < 0 or not self.grad_clip > 0:
             raise ValueError(
                 f"TrainConfig: need weight_decay >= 0 and grad_clip > 0, got {self.weight_decay}, {self.grad_clip}"

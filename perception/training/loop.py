@@ -9,6 +9,8 @@ clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
   point; seeded by step, so a resumed run draws the same flips). It stands in for the pretraining of
   the paper's priors (sec:ray) and costs milliseconds per frame, the full model's splat ~0.5 s.
 - Stage 1 ("monocular"): each item is one frame (T = 1).
+- ``freeze_prior``: the occupancy stages keep the prior fixed (no autograd graph through it, so a
+  step also costs less); the paper's heads likewise build on a pretrained prior.
 - Stage 2 ("temporal", GPOcc++): each item is a clip; its first ``clip_length - 1`` frames run in
   chronological order without gradients, their fusion keys / values cached, and the last frame
   attends to that cache (paper "Implementation Details": "features from previous frames are
@@ -142,8 +144,12 @@ class Trainer:
         if config.init_checkpoint:
             self.model.load_state_dict(load_checkpoint(config.init_checkpoint).model.state_dict())
         self.model.train()
+        if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
+            self.model.prior.requires_grad_(False)
         self.optimizer = torch.optim.AdamW(
-            self.model.parameters(), lr=config.lr, weight_decay=config.weight_decay
+            [p for p in self.model.parameters() if p.requires_grad],
+            lr=config.lr,
+            weight_decay=config.weight_decay,
         )
         self.step = 0
         state_path = self.out_dir / STATE_NAME
@@ -206,7 +212,9 @@ class Trainer:
             loss, terms = self.step_module(batch, temporal=stage == "temporal")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(self.model.parameters(), c.grad_clip)
+        grad_norm = torch.nn.utils.clip_grad_norm_(
+            [p for p in self.model.parameters() if p.requires_grad], c.grad_clip
+        )
         self.optimizer.step()
         self.step += 1
         logs = {k: float(all_reduce_mean(v, self.dist)) for k, v in terms.items()}

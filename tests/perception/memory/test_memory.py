@@ -192,6 +192,7 @@ def test_drop_removes_the_masked_gaussians_and_frees_their_neighbourhood():
     mem.update(make([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0]]))
     assert mem.drop(torch.tensor([False, True, False])) == 1
     assert sorted(mem.gaussians.means[:, 0].tolist()) == [0.0, 2.0]
+    assert torch.equal(mem.means, mem.gaussians.means)  # the means-only accessor: same rows, same order
     # the dropped one is gone from the neighbour hash too: a new Gaussian there is inserted, not fused
     stats = mem.update(make([[1.0, 0, 0.005]]))
     assert stats.num_inserted == 1 and stats.num_fused == 0 and len(mem) == 3

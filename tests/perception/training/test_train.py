@@ -73,6 +73,24 @@ def test_prior_stage_trains_only_the_prior_and_lowers_the_depth_loss(tiny_train_
     assert changed and all(k.startswith("prior.") for k in changed), sorted(changed)[:5]
 
 
+def test_frozen_prior_stays_fixed_while_the_heads_learn(tiny_train_data, tmp_path):
+    trainer = Trainer(
+        _config(
+            tiny_train_data, tmp_path, freeze_prior=True, monocular_steps=2, temporal_steps=1, clip_length=2
+        )
+    )
+    before_state = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    trainer.run()
+    changed = {k for k, v in trainer.model.state_dict().items() if not torch.equal(v, before_state[k])}
+    assert not any(k.startswith("prior.") for k in changed), sorted(changed)[:5]
+    assert any(k.startswith("gaussian_head.") for k in changed) and any(
+        k.startswith("fusion.") for k in changed
+    )
+    # AdamW holds state for the trainable parameters only (weight decay must not shrink the prior either)
+    n_trainable = sum(1 for n, _ in trainer.model.named_parameters() if not n.startswith("prior."))
+    assert len(trainer.optimizer.state) == n_trainable
+
+
 def test_stages_run_in_order_prior_monocular_temporal(tiny_train_data, tmp_path):
     c = _config(tiny_train_data, tmp_path, prior_steps=2, monocular_steps=3, temporal_steps=1, clip_length=2)
     assert [c.stage_of(i)[:2] for i in range(c.total_steps)] == [
@@ -137,6 +155,8 @@ def test_config_checks(tiny_train_data, tmp_path):
         _config(tiny_train_data, tmp_path, prior_steps=2, prior_lr=0.0)
     with pytest.raises(ValueError, match="prior_steps"):
         _config(tiny_train_data, tmp_path, prior_steps=-1)
+    with pytest.raises(ValueError, match="freeze_prior"):
+        _config(tiny_train_data, tmp_path, prior_steps=2, freeze_prior=True)
     with pytest.raises(ValueError, match="unknown fields"):
         _config(tiny_train_data, tmp_path, model_overrides={"bogus": 1})
     with pytest.raises(ValueError, match="unknown keys"):
