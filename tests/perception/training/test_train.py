@@ -165,6 +165,14 @@ def test_config_checks(tiny_train_data, tmp_path):
     assert TrainConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
 
 
+def test_cli_maps_freeze_prior_to_the_config():
+    from perception.training.cli import config_from_args, parse_args
+
+    base = ["--data", "d", "--out", "o"]
+    assert config_from_args(parse_args([*base, "--freeze-prior"])).freeze_prior is True
+    assert config_from_args(parse_args(base)).freeze_prior is False
+
+
 def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
     from perception.training.cli import main
 
