@@ -9,6 +9,7 @@ still matches and rebuilds the rest.
 
 from __future__ import annotations
 
+import json
 import logging
 import multiprocessing as mp
 import time
@@ -44,13 +45,15 @@ def _build_shard(args: tuple[dict[str, Any], int]) -> tuple[int, str, list[int],
     return index, sha, sorted(seqs), time.perf_counter() - t0
 
 
+def _without_num_scenes(config: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in config.items() if k != "num_scenes"}
+
+
 def _previous_shards(config: DatasetConfig) -> dict[int, dict[str, Any]]:
     """Shards of an earlier (partial or complete) build in ``out_dir`` whose files still match."""
     path = config.out_path / MANIFEST_NAME
     if not path.is_file():
         return {}
-    import json
-
     try:
         old = json.loads(path.read_text())
     except ValueError as err:
@@ -59,9 +62,7 @@ def _previous_shards(config: DatasetConfig) -> dict[int, dict[str, Any]]:
     old_config = dict(old.get("config") or {})
     # Growing (or shrinking) ``num_scenes`` keeps every shard whose sequences are unchanged: a shard's
     # bytes depend only on the other fields and on the sequences it holds.
-    if {k: v for k, v in old_config.items() if k != "num_scenes"} != {
-        k: v for k, v in new.items() if k != "num_scenes"
-    }:
+    if _without_num_scenes(old_config) != _without_num_scenes(new):
         raise DatasetError(
             f"{config.out_path} holds a data set built with another config; use another --out or delete it. "
             f"old: {old.get('config')}, new: {new}"
