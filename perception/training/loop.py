@@ -10,7 +10,7 @@ clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
   the paper's priors (sec:ray) and costs milliseconds per frame, the full model's splat ~0.5 s.
 - Stage 1 ("monocular"): each item is one frame (T = 1).
 - ``freeze_prior``: the occupancy stages keep the prior fixed (no autograd graph through it, so a
-  step also costs less); the paper's heads likewise build on a pretrained prior.
+  step also costs less), the stage-0 prior used as a fixed feature extractor.
 - Stage 2 ("temporal", GPOcc++): each item is a clip; its first ``clip_length - 1`` frames run in
   chronological order without gradients, their fusion keys / values cached, and the last frame
   attends to that cache (paper "Implementation Details": "features from previous frames are
@@ -154,7 +154,7 @@ class Trainer:
         self.step = 0
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
-            payload = load_state(state_path, config.to_dict())
+            payload = load_state(state_path, config.to_dict(), added_defaults={"freeze_prior": False})
             self.model.load_state_dict(payload["model"])
             self.optimizer.load_state_dict(payload["optimizer"])
             restore_rng(payload)

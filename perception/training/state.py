@@ -58,8 +58,14 @@ def save_state(
     return path
 
 
-def load_state(path: Path, config_dict: dict[str, Any]) -> dict[str, Any]:
-    """Read ``path`` and check that it belongs to the same run (config equal up to the free fields)."""
+def load_state(
+    path: Path, config_dict: dict[str, Any], added_defaults: dict[str, Any] | None = None
+) -> dict[str, Any]:
+    """Read ``path`` and check that it belongs to the same run (config equal up to the free fields).
+
+    ``added_defaults``: config fields newer than some states, with their defaults; a state written before
+    a field existed counts as having its default (so an older run still resumes).
+    """
     try:
         payload = torch.load(Path(path), map_location="cpu", weights_only=True)
     except Exception as err:
@@ -72,7 +78,8 @@ def load_state(path: Path, config_dict: dict[str, Any]) -> dict[str, Any]:
         raise TrainStateError(
             f"{path}: training state format {payload.get('format_version')} is not supported"
         )
-    old = {k: v for k, v in payload["config"].items() if k not in RESUME_FREE_FIELDS}
+    old_config = {**(added_defaults or {}), **payload["config"]}
+    old = {k: v for k, v in old_config.items() if k not in RESUME_FREE_FIELDS}
     new = {k: v for k, v in config_dict.items() if k not in RESUME_FREE_FIELDS}
     if old != new:
         diff = sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k))

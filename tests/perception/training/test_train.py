@@ -138,6 +138,17 @@ def test_resume_is_exact(tiny_train_data, tmp_path):
         torch.testing.assert_close(a, b)
 
 
+def test_a_state_written_before_freeze_prior_existed_still_resumes(tiny_train_data, tmp_path):
+    Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, max_steps_this_run=1)).run()
+    path = tmp_path / "train_state.pt"
+    payload = torch.load(path, weights_only=True)
+    del payload["config"]["freeze_prior"]  # as an older version of the code wrote it
+    torch.save(payload, path)
+    assert Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2)).step == 1
+    with pytest.raises(TrainStateError, match="freeze_prior"):  # its default was False: not this run
+        Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, freeze_prior=True))
+
+
 def test_resume_refuses_another_config(tiny_train_data, tmp_path):
     Trainer(_config(tiny_train_data, tmp_path, monocular_steps=1)).run()
     with pytest.raises(TrainStateError, match="lr"):
