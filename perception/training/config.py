@@ -41,8 +41,8 @@ class TrainConfig:
         prior_lr: Peak learning rate of stage 0 (None = ``lr``).
         freeze_prior: Keep the geometry prior's weights fixed in the occupancy stages (the stage-0
             prior as a fixed feature extractor, the way a pretrained prior can be used); the depth
-            loss is still computed and logged but moves nothing. Needs ``prior_steps = 0``: train stage 0 in its own run
-            and start this one from it (``init_checkpoint``).
+            loss is still computed and logged but moves nothing. Needs ``prior_steps = 0``: train
+            stage 0 in its own run and start this one from it (``init_checkpoint``).
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.

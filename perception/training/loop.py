@@ -146,15 +146,14 @@ class Trainer:
         self.model.train()
         if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
             self.model.prior.requires_grad_(False)
-        self.optimizer = torch.optim.AdamW(
-            [p for p in self.model.parameters() if p.requires_grad],
-            lr=config.lr,
-            weight_decay=config.weight_decay,
-        )
+        self.trainable: list[nn.Parameter] = [p for p in self.model.parameters() if p.requires_grad]
+        self.optimizer = torch.optim.AdamW(self.trainable, lr=config.lr, weight_decay=config.weight_decay)
         self.step = 0
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
-            payload = load_state(state_path, config.to_dict(), added_defaults={"freeze_prior": False})
+            payload = load_state(
+                state_path, config.to_dict(), added_defaults={"freeze_prior": TrainConfig.freeze_prior}
+            )
             self.model.load_state_dict(payload["model"])
             self.optimizer.load_state_dict(payload["optimizer"])
             restore_rng(payload)
@@ -212,9 +211,7 @@ class Trainer:
             loss, terms = self.step_module(batch, temporal=stage == "temporal")
         self.optimizer.zero_grad(set_to_none=True)
         loss.backward()
-        grad_norm = torch.nn.utils.clip_grad_norm_(
-            [p for p in self.model.parameters() if p.requires_grad], c.grad_clip
-        )
+        grad_norm = torch.nn.utils.clip_grad_norm_(self.trainable, c.grad_clip)
         self.optimizer.step()
         self.step += 1
         logs = {k: float(all_reduce_mean(v, self.dist)) for k, v in terms.items()}
