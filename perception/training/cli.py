@@ -47,6 +47,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="keep the geometry prior fixed in the occupancy stages (start from a stage-0 run with --init)",
     )
+    p.add_argument(
+        "--prior-lr-scale",
+        type=float,
+        default=d.prior_lr_scale,
+        help="the prior's lr in the occupancy stages as a fraction of --lr (default 1: one rate)",
+    )
     p.add_argument("--monocular-steps", type=int, default=d.monocular_steps)
     p.add_argument("--temporal-steps", type=int, default=d.temporal_steps)
     p.add_argument("--clip-length", type=int, default=d.clip_length)
@@ -81,6 +87,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         prior_batch_size=args.prior_batch_size,
         prior_lr=args.prior_lr,
         freeze_prior=args.freeze_prior,
+        prior_lr_scale=args.prior_lr_scale,
         monocular_steps=args.monocular_steps,
         temporal_steps=args.temporal_steps,
         clip_length=args.clip_length,

@@ -43,6 +43,10 @@ class TrainConfig:
             prior as a fixed feature extractor, the way a pretrained prior can be used); the depth
             loss is still computed and logged but moves nothing. Needs ``prior_steps = 0``: train
             stage 0 in its own run and start this one from it (``init_checkpoint``).
+        prior_lr_scale: The geometry prior's learning rate in the occupancy stages, as a fraction of
+            the heads' (1 = one rate for the whole model). Below 1 the prior's features still adapt
+            to the occupancy objective while moving away from stage 0's depth more slowly; stage 0
+            itself uses ``prior_lr``. Not with ``freeze_prior``.
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -74,6 +78,7 @@ class TrainConfig:
     prior_batch_size: int = 8
     prior_lr: float | None = None
     freeze_prior: bool = False
+    prior_lr_scale: float = 1.0
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -127,6 +132,13 @@ class TrainConfig:
             raise ValueError(
                 "TrainConfig: freeze_prior=True with prior_steps > 0 would freeze the prior stage 0 trains; "
                 "run stage 0 alone, then start the occupancy run from its model.pt (init_checkpoint)"
+            )
+        if not 0 < self.prior_lr_scale <= 1:
+            raise ValueError(f"TrainConfig.prior_lr_scale must be in (0, 1], got {self.prior_lr_scale!r}")
+        if self.freeze_prior and self.prior_lr_scale != 1:
+            raise ValueError(
+                "TrainConfig: freeze_prior=True keeps the prior fixed, so prior_lr_scale "
+                f"{self.prior_lr_scale} would do nothing; set one of them"
             )
         if self.weight_decay < 0 or not self.grad_clip > 0:
             raise ValueError(

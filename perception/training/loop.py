@@ -11,6 +11,8 @@ clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
 - Stage 1 ("monocular"): each item is one frame (T = 1).
 - ``freeze_prior``: the occupancy stages keep the prior fixed (no autograd graph through it, so a
   step also costs less), the stage-0 prior used as a fixed feature extractor.
+- ``prior_lr_scale`` < 1: the prior is its own AdamW parameter group, whose lr in the occupancy
+  stages is that fraction of the heads' (in stage 0 both groups follow ``prior_lr``).
 - Stage 2 ("temporal", GPOcc++): each item is a clip; its first ``clip_length - 1`` frames run in
   chronological order without gradients, their fusion keys / values cached, and the last frame
   attends to that cache (paper "Implementation Details": "features from previous frames are
@@ -147,12 +149,19 @@ class Trainer:
         if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
             self.model.prior.requires_grad_(False)
         self.trainable: list[nn.Parameter] = [p for p in self.model.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.AdamW(self.trainable, lr=config.lr, weight_decay=config.weight_decay)
+        self.optimizer = torch.optim.AdamW(
+            self._param_groups(), lr=config.lr, weight_decay=config.weight_decay
+        )
         self.step = 0
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
             payload = load_state(
-                state_path, config.to_dict(), added_defaults={"freeze_prior": TrainConfig.freeze_prior}
+                state_path,
+                config.to_dict(),
+                added_defaults={
+                    "freeze_prior": TrainConfig.freeze_prior,
+                    "prior_lr_scale": TrainConfig.prior_lr_scale,
+                },
             )
             self.model.load_state_dict(payload["model"])
             self.optimizer.load_state_dict(payload["optimizer"])
@@ -172,6 +181,21 @@ class Trainer:
         if config.temporal_steps:
             self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
         self.writer = self._writer() if self.dist.is_main else None
+
+    def _param_groups(self) -> list[dict[str, Any]]:
+        """AdamW's groups, each with its ``lr_scale`` in the occupancy stages.
+
+        One group unless ``prior_lr_scale`` < 1 (so that states written before the option existed,
+        with one group, still resume); then the heads first, the prior second.
+        """
+        scale = self.config.prior_lr_scale
+        if scale == 1:
+            return [{"params": self.trainable, "lr_scale": 1.0}]
+        prior = {id(p) for p in self.model.prior.parameters()}
+        return [
+            {"params": [p for p in self.trainable if id(p) not in prior], "lr_scale": 1.0},
+            {"params": [p for p in self.trainable if id(p) in prior], "lr_scale": scale},
+        ]
 
     def _writer(self) -> Any:
         try:
@@ -203,7 +227,7 @@ class Trainer:
         peak = c.prior_lr if stage == "prior" and c.prior_lr is not None else c.lr
         lr = peak * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
         for group in self.optimizer.param_groups:
-            group["lr"] = lr
+            group["lr"] = lr if stage == "prior" else lr * group["lr_scale"]
         batch = self._batch(stage, stage_step)
         if stage == "prior":
             loss, terms = self.prior_module(batch)
@@ -216,6 +240,8 @@ class Trainer:
         self.step += 1
         logs = {k: float(all_reduce_mean(v, self.dist)) for k, v in terms.items()}
         logs.update(lr=lr, grad_norm=float(grad_norm))
+        if c.prior_lr_scale != 1:
+            logs["lr_prior"] = self.optimizer.param_groups[-1]["lr"]
         return logs
 
     # --- the run --------------------------------------------------------------------------------

@@ -91,6 +91,44 @@ def test_frozen_prior_stays_fixed_while_the_heads_learn(tiny_train_data, tmp_pat
     assert len(trainer.optimizer.state) == n_trainable
 
 
+def test_prior_lr_scale_moves_the_prior_by_that_fraction_of_a_full_step(tiny_train_data, tmp_path):
+    """AdamW's first step is lr * m / (sqrt(v) + eps) + decay, linear in lr: same gradients, scaled step."""
+    deltas = {}
+    for scale in (1.0, 0.25):
+        trainer = Trainer(
+            _config(tiny_train_data, tmp_path / str(scale), prior_lr_scale=scale, max_steps_this_run=1)
+        )
+        before = {k: v.detach().clone() for k, v in trainer.model.named_parameters()}
+        trainer.run()
+        deltas[scale] = {k: v.detach() - before[k] for k, v in trainer.model.named_parameters()}
+        if scale != 1:
+            heads, prior = trainer.optimizer.param_groups
+            assert prior["lr"] == pytest.approx(0.25 * heads["lr"])
+            names = {id(p): n for n, p in trainer.model.named_parameters()}
+            assert {names[id(p)] for p in prior["params"]} == {
+                n for n in names.values() if n.startswith("prior.")
+            }
+    moved_prior = [k for k, d in deltas[1.0].items() if k.startswith("prior.") and d.abs().max() > 0]
+    moved_heads = [k for k, d in deltas[1.0].items() if not k.startswith("prior.") and d.abs().max() > 0]
+    assert moved_prior and moved_heads
+    for k in moved_prior:
+        torch.testing.assert_close(deltas[0.25][k], 0.25 * deltas[1.0][k], rtol=1e-3, atol=1e-7, msg=k)
+    for k in moved_heads:
+        torch.testing.assert_close(deltas[0.25][k], deltas[1.0][k], rtol=1e-3, atol=1e-7, msg=k)
+
+
+def test_prior_lr_scale_resumes_exactly(tiny_train_data, tmp_path):
+    kw = dict(monocular_steps=3, prior_lr_scale=0.5)
+    full = Trainer(_config(tiny_train_data, tmp_path / "full", **kw))
+    full.run()
+    Trainer(_config(tiny_train_data, tmp_path / "part", max_steps_this_run=1, **kw)).run()
+    resumed = Trainer(_config(tiny_train_data, tmp_path / "part", **kw))
+    assert [g["lr_scale"] for g in resumed.optimizer.param_groups] == [1.0, 0.5]
+    resumed.run()
+    for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)
+
+
 def test_stages_run_in_order_prior_monocular_temporal(tiny_train_data, tmp_path):
     c = _config(tiny_train_data, tmp_path, prior_steps=2, monocular_steps=3, temporal_steps=1, clip_length=2)
     assert [c.stage_of(i)[:2] for i in range(c.total_steps)] == [
@@ -138,15 +176,21 @@ def test_resume_is_exact(tiny_train_data, tmp_path):
         torch.testing.assert_close(a, b)
 
 
-def test_a_state_written_before_freeze_prior_existed_still_resumes(tiny_train_data, tmp_path):
+@pytest.mark.parametrize(
+    ("field", "other_value"),
+    [("freeze_prior", {"freeze_prior": True}), ("prior_lr_scale", {"prior_lr_scale": 0.5})],
+)
+def test_a_state_written_before_a_new_field_existed_still_resumes(
+    tiny_train_data, tmp_path, field, other_value
+):
     Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, max_steps_this_run=1)).run()
     path = tmp_path / "train_state.pt"
     payload = torch.load(path, weights_only=True)
-    del payload["config"]["freeze_prior"]  # as an older version of the code wrote it
+    del payload["config"][field]  # as an older version of the code wrote it
     torch.save(payload, path)
     assert Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2)).step == 1
-    with pytest.raises(TrainStateError, match="freeze_prior"):  # its default was False: not this run
-        Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, freeze_prior=True))
+    with pytest.raises(TrainStateError, match=field):  # it counts as its default: not this run
+        Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, **other_value))
 
 
 def test_resume_refuses_another_config(tiny_train_data, tmp_path):
@@ -168,6 +212,10 @@ def test_config_checks(tiny_train_data, tmp_path):
         _config(tiny_train_data, tmp_path, prior_steps=-1)
     with pytest.raises(ValueError, match="freeze_prior"):
         _config(tiny_train_data, tmp_path, prior_steps=2, freeze_prior=True)
+    with pytest.raises(ValueError, match="prior_lr_scale"):
+        _config(tiny_train_data, tmp_path, prior_lr_scale=0.0)
+    with pytest.raises(ValueError, match="prior_lr_scale"):
+        _config(tiny_train_data, tmp_path, freeze_prior=True, prior_lr_scale=0.5)
     with pytest.raises(ValueError, match="unknown fields"):
         _config(tiny_train_data, tmp_path, model_overrides={"bogus": 1})
     with pytest.raises(ValueError, match="unknown keys"):
@@ -176,12 +224,14 @@ def test_config_checks(tiny_train_data, tmp_path):
     assert TrainConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
 
 
-def test_cli_maps_freeze_prior_to_the_config():
+def test_cli_maps_the_prior_options_to_the_config():
     from perception.training.cli import config_from_args, parse_args
 
     base = ["--data", "d", "--out", "o"]
     assert config_from_args(parse_args([*base, "--freeze-prior"])).freeze_prior is True
     assert config_from_args(parse_args(base)).freeze_prior is False
+    assert config_from_args(parse_args([*base, "--prior-lr-scale", "0.3"])).prior_lr_scale == 0.3
+    assert config_from_args(parse_args(base)).prior_lr_scale == 1.0
 
 
 def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
