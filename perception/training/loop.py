@@ -149,9 +149,8 @@ class Trainer:
         if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
             self.model.prior.requires_grad_(False)
         self.trainable: list[nn.Parameter] = [p for p in self.model.parameters() if p.requires_grad]
-        self.optimizer = torch.optim.AdamW(
-            self._param_groups(), lr=config.lr, weight_decay=config.weight_decay
-        )
+        groups, self.lr_scales = self._param_groups()
+        self.optimizer = torch.optim.AdamW(groups, lr=config.lr, weight_decay=config.weight_decay)
         self.step = 0
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
@@ -182,20 +181,19 @@ class Trainer:
             self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
         self.writer = self._writer() if self.dist.is_main else None
 
-    def _param_groups(self) -> list[dict[str, Any]]:
-        """AdamW's groups, each with its ``lr_scale`` in the occupancy stages.
+    def _param_groups(self) -> tuple[list[dict[str, Any]], list[float]]:
+        """AdamW's groups and each group's lr factor in the occupancy stages.
 
         One group unless ``prior_lr_scale`` < 1 (so that states written before the option existed,
-        with one group, still resume); then the heads first, the prior second.
+        with one group, still resume); then the heads first, the prior second. The factors live
+        outside the groups because a resumed optimiser takes its groups from the saved state.
         """
         scale = self.config.prior_lr_scale
         if scale == 1:
-            return [{"params": self.trainable, "lr_scale": 1.0}]
+            return [{"params": self.trainable}], [1.0]
         prior = {id(p) for p in self.model.prior.parameters()}
-        return [
-            {"params": [p for p in self.trainable if id(p) not in prior], "lr_scale": 1.0},
-            {"params": [p for p in self.trainable if id(p) in prior], "lr_scale": scale},
-        ]
+        heads = [p for p in self.trainable if id(p) not in prior]
+        return [{"params": heads}, {"params": [p for p in self.trainable if id(p) in prior]}], [1.0, scale]
 
     def _writer(self) -> Any:
         try:
@@ -226,8 +224,8 @@ class Trainer:
         stage, stage_step, stage_len = c.stage_of(self.step)
         peak = c.prior_lr if stage == "prior" and c.prior_lr is not None else c.lr
         lr = peak * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
-        for group in self.optimizer.param_groups:
-            group["lr"] = lr if stage == "prior" else lr * group["lr_scale"]
+        for group, scale in zip(self.optimizer.param_groups, self.lr_scales, strict=True):
+            group["lr"] = lr if stage == "prior" else lr * scale
         batch = self._batch(stage, stage_step)
         if stage == "prior":
             loss, terms = self.prior_module(batch)

@@ -123,7 +123,7 @@ def test_prior_lr_scale_resumes_exactly(tiny_train_data, tmp_path):
     full.run()
     Trainer(_config(tiny_train_data, tmp_path / "part", max_steps_this_run=1, **kw)).run()
     resumed = Trainer(_config(tiny_train_data, tmp_path / "part", **kw))
-    assert [g["lr_scale"] for g in resumed.optimizer.param_groups] == [1.0, 0.5]
+    assert resumed.lr_scales == [1.0, 0.5] and len(resumed.optimizer.param_groups) == 2
     resumed.run()
     for (k, a), b in zip(full.model.state_dict().items(), resumed.model.state_dict().values(), strict=True):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)
@@ -188,7 +188,10 @@ def test_a_state_written_before_a_new_field_existed_still_resumes(
     payload = torch.load(path, weights_only=True)
     del payload["config"][field]  # as an older version of the code wrote it
     torch.save(payload, path)
-    assert Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2)).step == 1
+    resumed = Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2))
+    assert resumed.step == 1
+    resumed.run()  # and it trains on from the old optimiser state
+    assert resumed.step == 2
     with pytest.raises(TrainStateError, match=field):  # it counts as its default: not this run
         Trainer(_config(tiny_train_data, tmp_path, monocular_steps=2, **other_value))
 
