@@ -23,6 +23,8 @@ from perception.models import PRESETS, GPOccConfig, preset
 
 DeviceName = Literal["auto", "cpu", "cuda"]
 _DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
+# Fields added after training states were first written: a state without one counts as its default.
+_FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_scale")
 
 
 @dataclass(frozen=True)
@@ -190,6 +192,11 @@ class TrainConfig:
         if isinstance(kwargs.get("loss"), dict):
             kwargs["loss"] = LossConfig.from_dict(kwargs["loss"])
         return cls(**kwargs)
+
+    @classmethod
+    def added_field_defaults(cls) -> dict[str, Any]:
+        """The defaults of the fields older training states lack (so that those states still resume)."""
+        return {name: getattr(cls, name) for name in _FIELDS_ADDED_SINCE_FIRST_STATE}
 
     def stage_of(self, step: int) -> tuple[str, int, int]:
         """``(stage name, step within the stage, stage length)`` of global step ``step`` (0-based).

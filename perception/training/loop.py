@@ -155,12 +155,7 @@ class Trainer:
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
             payload = load_state(
-                state_path,
-                config.to_dict(),
-                added_defaults={
-                    "freeze_prior": TrainConfig.freeze_prior,
-                    "prior_lr_scale": TrainConfig.prior_lr_scale,
-                },
+                state_path, config.to_dict(), added_defaults=TrainConfig.added_field_defaults()
             )
             self.model.load_state_dict(payload["model"])
             self.optimizer.load_state_dict(payload["optimizer"])
