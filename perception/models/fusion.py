@@ -142,6 +142,20 @@ class RayConditionedFusion(nn.Module):
         self.local_blocks = nn.ModuleList([LocalBlock(channels, heads) for _ in range(blocks)])
         self.global_blocks = nn.ModuleList([GlobalBlock(channels, heads) for _ in range(blocks)])
 
+    @torch.no_grad()
+    def start_as_identity_(self) -> None:
+        """Zero the last layer of every residual branch, so the module returns its input unchanged.
+
+        For a warm start of a fused model from one without fusion (``GPOccModel.warm_start``): the
+        fused model then begins exactly where the unfused one ends, and the branches still get
+        gradients through their zeroed output layers (the zero-initialised residual of ControlNet
+        and DiT's adaLN-Zero).
+        """
+        for block in (*self.local_blocks, *self.global_blocks):
+            for layer in (block.attn.proj, block.mlp[-1]):
+                layer.weight.zero_()
+                layer.bias.zero_()
+
     # --- token preparation -------------------------------------------------------------------------
     def _tokens(
         self,

@@ -160,6 +160,48 @@ class GPOccModel(nn.Module):
         counts["total"] = sum(p.numel() for p in self.parameters())
         return counts
 
+    def warm_start(self, state: dict[str, Tensor]) -> list[str]:
+        """Load the weights of a model with the same or fewer optional modules (fusion, offsets).
+
+        ``preset("gpocc_pp")`` from a trained ``preset("gpocc")``, for instance: every weight of the
+        source is copied and the modules it lacks start as identities (a fusion that returns its
+        input, offsets of 0), so the new model begins exactly where the source ends and its
+        training adds the new modules to a working model instead of to random features (the
+        paper's staged training, sec:impl, warm-starts the same way from a monocular model).
+
+        Args:
+            state: A ``state_dict`` of a ``GPOccModel``.
+
+        Returns:
+            The names of the modules that started as identities (empty for the same architecture).
+
+        Raises:
+            ValueError: the source has weights this model lacks, a module only in part, or weights
+                of another shape (another backbone, feature width or K).
+        """
+        optional = {"fusion": self.fusion, "offset_head": self.offset_head}
+        try:
+            result = self.load_state_dict(state, strict=False)
+        except RuntimeError as exc:
+            raise ValueError(f"GPOccModel.warm_start: weights of another shape: {exc}") from exc
+        if result.unexpected_keys:
+            raise ValueError(
+                "GPOccModel.warm_start: the source has weights this model lacks "
+                f"({result.unexpected_keys[:3]}...): start from a model without those modules"
+            )
+        missing = {key.split(".", 1)[0] for key in result.missing_keys}
+        fresh = sorted(name for name in missing if name in optional)
+        own = {key for key in self.state_dict() if key.split(".", 1)[0] in fresh}
+        if missing - set(fresh) or set(result.missing_keys) != own:
+            absent = [key for key in result.missing_keys if key.split(".", 1)[0] not in fresh]
+            raise ValueError(
+                "GPOccModel.warm_start: the source lacks weights that are not a whole optional module "
+                f"({(absent or result.missing_keys)[:3]}...); only {sorted(optional)} may be absent"
+            )
+        for name in fresh:
+            optional[name].start_as_identity_()
+        return fresh
+
     # --- internals ------------------------------------------------------------------------------
     def _check_inputs(self, images, intrinsics, cam_to_world, depth, local_grids) -> None:
         if images.ndim != 5 or images.shape[2] != 3:

@@ -101,6 +101,12 @@ class OffsetHead(nn.Module):
             self.mlp.out.weight.mul_(0.1)
             self.mlp.out.bias.zero_()
 
+    @torch.no_grad()
+    def start_as_identity_(self) -> None:
+        """Zero the last layer: every residual is exactly 0 (the centres are the ray anchors)."""
+        self.mlp.out.weight.zero_()
+        self.mlp.out.bias.zero_()
+
     def forward(
         self, features: Tensor, embedding: Tensor
     ) -> Tensor:  # [..., C], [K, C] -> [..., K, 3] metres

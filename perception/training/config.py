@@ -36,7 +36,9 @@ class TrainConfig:
         out_dir: Run folder: ``train_state.pt`` (resumable), ``model.pt`` (the model checkpoint), ``tb/``.
         preset: Model preset (:data:`perception.models.PRESETS`).
         model_overrides: Fields of :class:`GPOccConfig` changed from the preset (None = none).
-        init_checkpoint: Start from this model checkpoint's weights (e.g. a finished stage 1).
+        init_checkpoint: Start from this model checkpoint's weights (e.g. a finished stage 1); a model
+            without fusion or offsets may start a preset with them, which begin as identities
+            (``GPOccModel.warm_start``).
         prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth Huber loss (frames,
             ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
         prior_batch_size: Frames per process and stage-0 step.

@@ -144,7 +144,12 @@ class Trainer:
         torch.manual_seed(config.seed)  # identical initial weights on every rank
         self.model = GPOccModel(config.model_config()).to(self.dist.device)
         if config.init_checkpoint:
-            self.model.load_state_dict(load_checkpoint(config.init_checkpoint).model.state_dict())
+            try:
+                fresh = self.model.warm_start(load_checkpoint(config.init_checkpoint).model.state_dict())
+            except ValueError as exc:
+                raise ValueError(f"TrainConfig.init_checkpoint {config.init_checkpoint}: {exc}") from exc
+            if fresh:
+                logger.info("%s lacks %s: they start as identities", config.init_checkpoint, fresh)
         self.model.train()
         if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
             self.model.prior.requires_grad_(False)

@@ -205,3 +205,48 @@ def test_a_few_optimisation_steps_fit_one_frame(tiny_batch):
         opt.step()
         losses.append(float(loss.detach()))
     assert losses[-1] < 0.8 * losses[0], losses
+
+
+def test_gpocc_pp_warm_started_from_gpocc_predicts_what_gpocc_predicts(tiny_batch):
+    source = _model("gpocc", seed=1).eval()
+    model = _model("gpocc_pp", seed=2)
+    assert model.warm_start(source.state_dict()) == ["fusion", "offset_head"]
+    model.eval()
+    images, K, c2w, _ = tiny_batch(b=1, t=3)
+    pose = c2w[0, 0].numpy().astype(np.float64)
+    grids = [[_small_grid(pose)] * 3]
+    with torch.no_grad():
+        want, got = source(images, K, c2w, local_grids=grids), model(images, K, c2w, local_grids=grids)
+    assert float(got.offsets_cam.abs().max()) == 0.0
+    torch.testing.assert_close(got.occupancy, want.occupancy, atol=1e-6, rtol=1e-5)
+    # a cold gpocc_pp from the same weights would not: its fusion changes the features from step 0
+    cold = _model("gpocc_pp", seed=2)
+    cold.load_state_dict({**cold.state_dict(), **source.state_dict()})
+    with torch.no_grad():
+        assert not torch.allclose(cold.eval()(images, K, c2w, local_grids=grids).occupancy, want.occupancy)
+
+
+def test_warm_started_modules_still_learn(tiny_batch):
+    model = _model("gpocc_pp", seed=2)
+    model.warm_start(_model("gpocc", seed=1).state_dict())
+    images, K, c2w, _ = tiny_batch(b=1, t=2)
+    pose = c2w[0, 0].numpy().astype(np.float64)
+    out = model.train()(images, K, c2w, local_grids=[[_small_grid(pose)] * 2])
+    target = torch.randint(0, 12, out.occupancy.shape[:-1], generator=torch.Generator().manual_seed(0))
+    loss = -torch.log(out.occupancy.gather(-1, target.unsqueeze(-1)).clamp_min(1e-6)).mean()
+    loss.backward()
+    for layer in (model.fusion.global_blocks[0].attn.proj, model.fusion.local_blocks[-1].mlp[-1]):
+        assert float(layer.weight.grad.abs().sum()) > 0  # the zeroed output layers get gradients
+    assert float(model.offset_head.mlp.out.weight.grad.abs().sum()) > 0
+
+
+def test_warm_start_refuses_a_richer_or_mismatched_source():
+    same = _model("gpocc_pp", seed=1)
+    assert _model("gpocc_pp", seed=2).warm_start(same.state_dict()) == []
+    with pytest.raises(ValueError, match="lacks"):
+        _model("gpocc").warm_start(same.state_dict())
+    partial = {k: v for k, v in _model("gpocc", seed=1).state_dict().items() if not k.startswith("sampler.")}
+    with pytest.raises(ValueError, match="sampler"):
+        _model("gpocc_pp").warm_start(partial)
+    with pytest.raises(ValueError, match="shape"):
+        _model("gpocc_pp", num_anchors=4).warm_start(_model("gpocc", num_anchors=8).state_dict())

@@ -306,3 +306,15 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
 def test_train_function_returns_the_checkpoint(tiny_train_data, tmp_path):
     path = train(_config(tiny_train_data, tmp_path, monocular_steps=1, preset="gpocc"))
     assert path == tmp_path / "model.pt" and load_checkpoint(path).config.fusion == "none"
+
+
+def test_init_from_gpocc_starts_gpocc_pp_where_gpocc_ends(tiny_train_data, tmp_path):
+    source = train(_config(tiny_train_data, tmp_path / "gpocc", monocular_steps=2, preset="gpocc"))
+    trainer = Trainer(_config(tiny_train_data, tmp_path / "pp", init_checkpoint=str(source)))
+    gpocc = load_checkpoint(source).model.train()  # the same mode as the trainer's model
+    assert _mean_loss(trainer.model, tiny_train_data) == pytest.approx(
+        _mean_loss(gpocc, tiny_train_data), rel=1e-6
+    )
+    richer = trainer.run()
+    with pytest.raises(ValueError, match=f"init_checkpoint {richer}.*lacks"):
+        Trainer(_config(tiny_train_data, tmp_path / "back", preset="gpocc", init_checkpoint=str(richer)))
