@@ -8,6 +8,9 @@ Examples::
     # the same, after 2000 steps of the built-in prior alone on the depth loss (stage 0)
     python -m perception.training.cli --data /work/gpocc_data/train --out runs/gpocc_pp \
         --preset gpocc_pp --prior-steps 2000 --monocular-steps 600 --temporal-steps 300
+    # GPOcc++ from a trained GPOcc: the fusion and the offsets start as identities (the shipped recipe)
+    python -m perception.training.cli --data /work/gpocc_data/train --out runs/gpocc_pp \
+        --preset gpocc_pp --init runs/gpocc/model.pt --monocular-steps 300 --temporal-steps 700
     # the same on 2 processes (gloo on CPU, nccl on GPUs)
     torchrun --nproc_per_node 2 -m perception.training.cli --data ... --out ... --preset gpocc_pp
     # resume after an interruption: run the same command again (``--no-resume`` starts over)
@@ -35,7 +38,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--model", default=None, help="JSON object of GPOccConfig overrides, e.g. '{\"num_anchors\": 8}'"
     )
     p.add_argument(
-        "--init", default=None, help="initial weights: a model checkpoint (e.g. a finished stage 1)"
+        "--init",
+        default=None,
+        help="initial weights: a model checkpoint (a finished stage 1; or a GPOcc for a GPOcc++, whose fusion "
+        "and offsets then start as identities)",
     )
     p.add_argument(
         "--prior-steps", type=int, default=d.prior_steps, help="stage 0: the prior alone on the depth loss"
