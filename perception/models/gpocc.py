@@ -189,11 +189,10 @@ class GPOccModel(nn.Module):
                 "GPOccModel.warm_start: the source has weights this model lacks "
                 f"({result.unexpected_keys[:3]}...): start from a model without those modules"
             )
-        missing = {key.split(".", 1)[0] for key in result.missing_keys}
-        fresh = sorted(name for name in missing if name in optional)
-        own = {key for key in self.state_dict() if key.split(".", 1)[0] in fresh}
-        if missing - set(fresh) or set(result.missing_keys) != own:
-            absent = [key for key in result.missing_keys if key.split(".", 1)[0] not in fresh]
+        fresh = sorted({key.split(".", 1)[0] for key in result.missing_keys})
+        whole = {key for key in self.state_dict() if key.split(".", 1)[0] in fresh}
+        if not set(fresh) <= optional.keys() or set(result.missing_keys) != whole:
+            absent = [key for key in result.missing_keys if key.split(".", 1)[0] not in optional]
             raise ValueError(
                 "GPOccModel.warm_start: the source lacks weights that are not a whole optional module "
                 f"({(absent or result.missing_keys)[:3]}...); only {sorted(optional)} may be absent"

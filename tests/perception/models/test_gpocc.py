@@ -248,5 +248,9 @@ def test_warm_start_refuses_a_richer_or_mismatched_source():
     partial = {k: v for k, v in _model("gpocc", seed=1).state_dict().items() if not k.startswith("sampler.")}
     with pytest.raises(ValueError, match="sampler"):
         _model("gpocc_pp").warm_start(partial)
+    fusion_in_part = _model("gpocc_fusion", seed=1).state_dict()
+    del fusion_in_part["fusion.cam_mlp.0.weight"]
+    with pytest.raises(ValueError, match="cam_mlp"):
+        _model("gpocc_pp").warm_start(fusion_in_part)
     with pytest.raises(ValueError, match="shape"):
         _model("gpocc_pp", num_anchors=4).warm_start(_model("gpocc", num_anchors=8).state_dict())
