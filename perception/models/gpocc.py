@@ -189,10 +189,12 @@ class GPOccModel(nn.Module):
                 "GPOccModel.warm_start: the source has weights this model lacks "
                 f"({result.unexpected_keys[:3]}...): start from a model without those modules"
             )
-        fresh = sorted({key.split(".", 1)[0] for key in result.missing_keys})
-        whole = {key for key in self.state_dict() if key.split(".", 1)[0] in fresh}
+        # each of this model's keys -> its top-level module ("fusion.cam_mlp.0.weight" -> "fusion")
+        module_of = {key: key.split(".", 1)[0] for key in self.state_dict()}
+        fresh = sorted({module_of[key] for key in result.missing_keys})
+        whole = {key for key, module in module_of.items() if module in fresh}
         if not set(fresh) <= optional.keys() or set(result.missing_keys) != whole:
-            absent = [key for key in result.missing_keys if key.split(".", 1)[0] not in optional]
+            absent = [key for key in result.missing_keys if module_of[key] not in optional]
             raise ValueError(
                 "GPOccModel.warm_start: the source lacks weights that are not a whole optional module "
                 f"({(absent or result.missing_keys)[:3]}...); only {sorted(optional)} may be absent"
