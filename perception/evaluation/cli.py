@@ -44,6 +44,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--carving-of", default=None, help="role re-evaluated with the mapper's free-space carving on"
     )
+    p.add_argument(
+        "--embodied-occupancy-threshold",
+        type=float,
+        default=None,
+        metavar="TAU",
+        help="embodied protocol: a voxel is occupied when 1 - p_empty > TAU (default: the paper's argmax)",
+    )
     p.add_argument("--no-baselines", action="store_true", help="skip the oracle and depth back-projection")
     p.add_argument("--frame-stride", type=int, default=1, help="monocular protocol: every N-th frame")
     p.add_argument("--max-sequences", type=int, default=None)
@@ -95,6 +102,7 @@ def main(argv: list[str] | None = None) -> None:
         no_pruning_of=no_pruning,
         no_pruning_only=args.no_pruning_only,
         carving_of=args.carving_of,
+        embodied_occupancy_threshold=args.embodied_occupancy_threshold,
         baselines=not args.no_baselines,
         frame_stride=args.frame_stride,
         max_sequences=args.max_sequences,

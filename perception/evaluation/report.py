@@ -109,14 +109,15 @@ def merge_results(parts: list[dict[str, Any]], order: list[str] | None = None) -
     ``order``: row names in table order (rows not listed follow, in the order met).
 
     Raises:
-        ValueError: the parts were scored on different data, strides or sequence counts.
+        ValueError: the parts were scored on different data, strides, sequence counts or embodied
+            decision rules.
     """
     if not parts:
         raise ValueError("merge_results: nothing to merge")
-    keys = ("data_dir", "frame_stride", "max_sequences")
-    first = {k: parts[0]["config"][k] for k in keys}
+    keys = ("data_dir", "frame_stride", "max_sequences", "embodied_occupancy_threshold")
+    first = {k: parts[0]["config"].get(k) for k in keys}  # .get: reports older than the threshold
     for p in parts[1:]:
-        other = {k: p["config"][k] for k in keys}
+        other = {k: p["config"].get(k) for k in keys}
         if other != first:
             raise ValueError(
                 f"merge_results: parts differ in their data / protocol settings: {first} vs {other}"

@@ -22,6 +22,7 @@ from perception.evaluation.methods import DepthBackprojectionMethod, ModelMethod
 from perception.evaluation.protocols import evaluate_embodied, evaluate_monocular
 from perception.evaluation.report import write_report
 from perception.mapping import GPOccMapperConfig
+from perception.splatting.fields import check_occupancy_threshold
 
 logger = logging.getLogger(__name__)
 
@@ -48,6 +49,10 @@ class EvalConfig:
         long evaluation over parallel processes; merge them with ``cli --merge``).
     carving_of: Role evaluated again with the mapper's free-space carving on (None = skip); the
         monocular protocol has no memory, so that row repeats the role's own there.
+    embodied_occupancy_threshold: The embodied protocol's decision rule for every learned model's
+        mapper (:attr:`~perception.mapping.GPOccMapperConfig.occupancy_threshold`): None (the
+        paper's argmax) or a ``tau`` calibrated on the train split
+        (``benchmarks/embodied_calibration.py``). The monocular protocol always takes the argmax.
     baselines: Also run the oracle mapper and depth back-projection.
     frame_stride: Monocular protocol: score every ``frame_stride``-th frame of each sequence.
     max_sequences: Use the first N sequences (None = all).
@@ -63,6 +68,7 @@ class EvalConfig:
     no_pruning_of: str | None = "gpocc"
     no_pruning_only: bool = False
     carving_of: str | None = None
+    embodied_occupancy_threshold: float | None = None
     baselines: bool = True
     frame_stride: int = 1
     max_sequences: int | None = None
@@ -86,6 +92,9 @@ class EvalConfig:
             )
         if self.carving_of is not None and self.carving_of not in roles:
             raise ValueError(f"EvalConfig.carving_of={self.carving_of!r} must be one of {roles} or None")
+        check_occupancy_threshold(
+            self.embodied_occupancy_threshold, "EvalConfig.embodied_occupancy_threshold"
+        )
         if self.no_pruning_only and (self.no_pruning_of is None or self.baselines):
             raise ValueError("EvalConfig.no_pruning_only needs no_pruning_of set and baselines=False")
         if self.frame_stride < 1 or (self.max_sequences is not None and self.max_sequences < 1):
@@ -109,17 +118,24 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
     models = {role: load_model(path, device=config.device) for role, path in config.checkpoints}
     methods: list[Any] = []
     params: dict[str, int | None] = {}
+    tau = config.embodied_occupancy_threshold
+    mapper_config = GPOccMapperConfig(occupancy_threshold=tau)
     if config.baselines:
         methods.append(OracleMethod())
         params[OracleMethod.name] = None
     for role in ROLE_NAMES:  # table order
         if role in models and not config.no_pruning_only:
-            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device))
+            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, mapper_config))
             params[ROLE_NAMES[role]] = models[role].num_parameters()["total"]
     if config.no_pruning_of is not None:
         path = dict(config.checkpoints)[config.no_pruning_of]
         methods.append(
-            ModelMethod(NO_PRUNING_NAME, load_model(path, prune_tau=0.0, device=config.device), config.device)
+            ModelMethod(
+                NO_PRUNING_NAME,
+                load_model(path, prune_tau=0.0, device=config.device),
+                config.device,
+                mapper_config,
+            )
         )
         params[NO_PRUNING_NAME] = models[config.no_pruning_of].num_parameters()["total"]
     if config.carving_of is not None:
@@ -129,7 +145,7 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
                 name,
                 models[config.carving_of],
                 config.device,
-                mapper_config=GPOccMapperConfig(free_space_carving=True),
+                mapper_config=GPOccMapperConfig(free_space_carving=True, occupancy_threshold=tau),
             )
         )
         params[name] = models[config.carving_of].num_parameters()["total"]
@@ -160,6 +176,9 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
             f"{manifest['config']['frames_per_sequence']} frames, {manifest['config']['image_size']} px)",
             "monocular frames scored": next(iter(mono.values())).frames if mono else 0,
             "frame stride (monocular)": config.frame_stride,
+            "embodied decision rule": "argmax (paper)"
+            if tau is None
+            else f"occupied when 1 - p_empty > {tau}",
             "checkpoints": ", ".join(f"{r}={p}" for r, p in config.checkpoints),
             "device": f"{config.device}, {torch.get_num_threads()} threads",
             "evaluation time (s)": round(time.perf_counter() - t0, 1),

@@ -1,7 +1,8 @@
 """Top-down "occupied in the height band" raster of the Gaussian memory, updated by the memory's changes.
 
 ``occupied[x, y]`` is True when some voxel ``(x, y, k)``, ``k`` in the band, of the scene grid has a
-class: the argmax of the memory splatted on it (paper sec:gs2occ) is not 0 (empty). That is what
+class: the argmax of the memory splatted on it (paper sec:gs2occ) is not 0 (empty), or, with an
+``occupancy_threshold``, its occupancy exceeds it. That is what
 ``np.any(labels(scene)[:, :, band] > 0, axis=2)`` gives, without splatting the whole 3D scene grid
 every step.
 
@@ -17,7 +18,7 @@ last refresh and subtracting those of the Gaussians that went away; a Gaussian t
    (grouped by a hash, every match checked on all 22 parameters; identical rows pair up one to one).
 3. ``fields += splat(appeared) - splat(gone)`` (float64 running sums; the splat runs on the scene
    grid's lowest layers up to the band's top, so the grid coordinates are bit-identical to the
-   whole-grid splat), then compose the band's layers and take the argmax, in the xy box the changed
+   whole-grid splat), then compose the band's layers and decide their labels, in the xy box the changed
    Gaussians' cubes reach (the other columns' sums did not change).
 
 The sums are rebuilt from scratch when most Gaussians changed, on another grid or band, and every
@@ -41,7 +42,12 @@ from torch import Tensor
 from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import NUM_SEMANTIC_CLASSES, Gaussians
 from perception.splatting.config import SplatConfig
-from perception.splatting.fields import NUM_FIELD_CHANNELS, compose_probabilities
+from perception.splatting.fields import (
+    NUM_FIELD_CHANNELS,
+    check_occupancy_threshold,
+    compose_probabilities,
+    labels_from_probabilities,
+)
 from perception.splatting.splat import gaussians_to_occupancy, splat_fields
 
 logger = logging.getLogger(__name__)
@@ -78,9 +84,10 @@ def occupied_columns_reference(
     grid: VoxelGridSpec,  # the scene grid
     band: slice,  # z-layers, step 1
     config: SplatConfig,
+    occupancy_threshold: float | None = None,
 ) -> np.ndarray:  # -> [X, Y] bool
     """Splat on the whole 3D grid, then project the band (slow; the definition the tests compare with)."""
-    labels = torch.argmax(gaussians_to_occupancy(g, grid, config), dim=-1)
+    labels = labels_from_probabilities(gaussians_to_occupancy(g, grid, config), occupancy_threshold)
     return (labels[:, :, band] > 0).any(dim=-1).cpu().numpy()
 
 
@@ -131,16 +138,26 @@ class BandColumns:
     Args:
         config: The splat settings the mapper's occupancy uses.
         rebuild_every: Refreshes between rebuilds of the running sums from scratch.
+        occupancy_threshold: The decision rule of :func:`~perception.splatting.fields.
+            labels_from_probabilities` (None: argmax), as the mapper's labels use it.
         rebuild_fraction: Rebuild instead when this fraction of the Gaussians changed.
     """
 
-    def __init__(self, config: SplatConfig, rebuild_every: int = 64, rebuild_fraction: float = 0.5) -> None:
+    def __init__(
+        self,
+        config: SplatConfig,
+        rebuild_every: int = 64,
+        occupancy_threshold: float | None = None,
+        rebuild_fraction: float = 0.5,
+    ) -> None:
         if rebuild_every < 1 or not 0.0 < rebuild_fraction <= 1.0:
             raise ValueError(
                 f"BandColumns: rebuild_every must be >= 1 and rebuild_fraction in (0, 1], got "
                 f"{rebuild_every}, {rebuild_fraction}"
             )
+        check_occupancy_threshold(occupancy_threshold, "BandColumns occupancy_threshold")
         self.config = config
+        self.occupancy_threshold = occupancy_threshold
         self.rebuild_every = int(rebuild_every)
         self.rebuild_fraction = float(rebuild_fraction)
         gen = torch.Generator().manual_seed(0x6C0C)
@@ -204,7 +221,8 @@ class BandColumns:
             probs = compose_probabilities(
                 fields.reshape(-1, NUM_FIELD_CHANNELS).float(), shape, self.config.eps
             )
-            self._occupied[x0:x1, y0:y1] = (torch.argmax(probs, dim=-1) > 0).any(dim=-1).cpu().numpy()
+            labels = labels_from_probabilities(probs, self.occupancy_threshold)
+            self._occupied[x0:x1, y0:y1] = (labels > 0).any(dim=-1).cpu().numpy()
         logger.debug("band columns: %d Gaussians splatted (rebuild %s)", self.last_splatted, rebuild)
         return self._occupied.copy()
 

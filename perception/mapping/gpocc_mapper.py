@@ -50,6 +50,7 @@ from perception.mapping.columns import BandColumns
 from perception.mapping.frustum import frustum_observed_indices, in_free_space
 from perception.memory import GaussianMemory, MemoryConfig
 from perception.models.gpocc import GPOccModel
+from perception.splatting.fields import check_occupancy_threshold, labels_from_probabilities
 
 logger = logging.getLogger(__name__)
 
@@ -67,6 +68,11 @@ class GPOccMapperConfig:
         only the Gaussians that changed are splatted.
     free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
     carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
+    occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
+        a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
+        ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
+        labels_from_probabilities`; calibrated on the train split by
+        ``benchmarks/embodied_calibration.py``). :meth:`GPOccMapper.occupancy` is the same either way.
     """
 
     memory: MemoryConfig = field(default_factory=MemoryConfig)
@@ -75,6 +81,7 @@ class GPOccMapperConfig:
     columns_rebuild_every: int = 64
     free_space_carving: bool = False
     carving_margin: float = 0.24
+    occupancy_threshold: float | None = None
 
     def __post_init__(self) -> None:
         if self.image_size is not None:
@@ -90,6 +97,7 @@ class GPOccMapperConfig:
             )
         if not self.carving_margin >= 0:
             raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
+        check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         if not isinstance(self.columns_rebuild_every, int) or self.columns_rebuild_every < 1:
@@ -129,7 +137,9 @@ class GPOccMapper:
         self._grid: VoxelGridSpec | None = None
         self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
         self._observed_columns = np.zeros((0, 0), dtype=bool)  # [X, Y] some layer set in _observed
-        self._band_columns = BandColumns(self.model.config.splat, self.config.columns_rebuild_every)
+        self._band_columns = BandColumns(
+            self.model.config.splat, self.config.columns_rebuild_every, self.config.occupancy_threshold
+        )
         self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
         self.steps = 0
 
@@ -202,11 +212,15 @@ class GPOccMapper:
         return self._probabilities(region or self._require_grid("occupancy")).copy()
 
     def labels(self, region: VoxelGridSpec | None = None) -> np.ndarray:
-        """``[X, Y, Z]`` uint8 class ids (argmax of :meth:`occupancy`) on ``region`` (default: scene grid)."""
+        """``[X, Y, Z]`` uint8 class ids of :meth:`occupancy` on ``region`` (default: scene grid): the
+        argmax, or the ``occupancy_threshold`` rule when the config sets one."""
         grid = region or self._require_grid("labels")
-        out = self._cached(
-            ("labels", grid), lambda: np.argmax(self._probabilities(grid), axis=-1).astype(np.uint8)
-        )
+
+        def decide() -> np.ndarray:
+            probs = torch.from_numpy(self._probabilities(grid))
+            return labels_from_probabilities(probs, self.config.occupancy_threshold).to(torch.uint8).numpy()
+
+        out = self._cached(("labels", grid), decide)
         return out.copy()
 
     def observed(self, region: VoxelGridSpec | None = None) -> np.ndarray:

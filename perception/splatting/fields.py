@@ -92,3 +92,34 @@ def compose_probabilities(fields: Tensor, shape: tuple[int, int, int], eps: floa
     sem = (sem_sum + eps / NUM_SEMANTIC_CLASSES) / (weight + eps).unsqueeze(-1)
     probs = torch.cat([free.unsqueeze(-1), occ.unsqueeze(-1) * sem], dim=-1)
     return probs.reshape(*shape, NUM_OUTPUT_CLASSES)
+
+
+def labels_from_probabilities(
+    probs: Tensor,  # [..., 12] probabilities, class 0 = empty, rows sum to 1
+    occupancy_threshold: float | None = None,
+) -> Tensor:  # -> [...] int64 class ids
+    """Class ids of a ``[..., 12]`` occupancy output.
+
+    Args:
+        probs: The splatted probabilities (:func:`compose_probabilities`).
+        occupancy_threshold: None (the paper, GaussianFormer-2): the argmax over the 12 channels.
+            A value ``tau`` in (0, 1): a voxel is occupied when ``occ = 1 - p_empty > tau``, and then
+            takes the argmax of the 11 semantic channels. The embodied memory splats the Gaussians of
+            every frame together, so ``occ = 1 - prod(1 - g_i)`` grows with each frame that hedged a
+            surface; a tau calibrated on the train split undoes that over-count
+            (``benchmarks/embodied_calibration.py``).
+    """
+    if occupancy_threshold is None:
+        return torch.argmax(probs, dim=-1)
+    semantic = torch.argmax(probs[..., 1:], dim=-1) + 1
+    return torch.where(probs[..., 0] < 1.0 - occupancy_threshold, semantic, torch.zeros_like(semantic))
+
+
+def check_occupancy_threshold(value: float | None, owner: str) -> None:
+    """Raise a clear error unless ``value`` is None or a float in (0, 1); ``owner`` names the field."""
+    if value is None:
+        return
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0.0 < float(value) < 1.0:
+        raise ValueError(
+            f"{owner} must be None (argmax, the paper's rule) or a probability in (0, 1), got {value!r}"
+        )

@@ -41,9 +41,11 @@ def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
         checkpoints=(("gpocc", tiny_checkpoints["gpocc"]), ("gpocc_pp", tiny_checkpoints["gpocc_pp"])),
         frame_stride=3,
         carving_of="gpocc_pp",
+        embodied_occupancy_threshold=0.6,
         progress=False,
     )
     results = evaluate(config)
+    assert results["meta"]["embodied decision rule"] == "occupied when 1 - p_empty > 0.6"
     names = {
         "Oracle mapper (upper bound)",
         "GPOcc",
@@ -78,6 +80,14 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
             main="gpocc",
             carving_of="gpocc_pp",
         )
+    with pytest.raises(ValueError, match="embodied_occupancy_threshold"):
+        EvalConfig(
+            data_dir=".",
+            out_dir=".",
+            checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
+            main="gpocc",
+            embodied_occupancy_threshold=1.0,
+        )
     with pytest.raises(ValueError, match="unknown roles"):
         EvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
     with pytest.raises(FileNotFoundError, match="does not exist"):
@@ -89,8 +99,10 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
 def test_merge_results_unions_methods_and_checks_settings():
     from perception.evaluation.report import merge_results
 
-    def part(name, stride=1):
+    def part(name, stride=1, tau=None):
         cfg = {"data_dir": "d", "frame_stride": stride, "max_sequences": None}
+        if tau is not None:  # reports written before the threshold existed lack the key
+            cfg["embodied_occupancy_threshold"] = tau
         meta = {"checkpoints": name, "evaluation time (s)": 1.0}
         s = _summary(1.0, 2.0)
         return {
@@ -107,3 +119,6 @@ def test_merge_results_unions_methods_and_checks_settings():
     assert set(merged["monocular"]) == {"A", "B"} and set(merged["params"]) == {"A", "B"}
     with pytest.raises(ValueError, match="differ"):
         merge_results([part("A"), part("B", stride=2)])
+    with pytest.raises(ValueError, match="differ"):
+        merge_results([part("A"), part("B", tau=0.9)])
+    assert set(merge_results([part("A", tau=0.9), part("B", tau=0.9)])["embodied"]) == {"A", "B"}

@@ -10,6 +10,7 @@ from gpocc_env.mappers.protocol import labels_from_probs
 from perception.gaussians.gaussians import Gaussians
 from perception.mapping.columns import BandColumns, diff_rows, occupied_columns_reference
 from perception.splatting.config import SplatConfig
+from perception.splatting.fields import labels_from_probabilities
 from perception.splatting.splat import splat_fields
 from tests.perception.mapping.rig import SCENE, make_frames, make_mapper
 
@@ -32,13 +33,20 @@ def _random_gaussians(n: int, seed: int, x_range: tuple[float, float] | None = N
     return Gaussians(means, scales, rotations, opacities, semantics)
 
 
+@pytest.mark.parametrize("threshold", [None, 0.9])
 @pytest.mark.parametrize("band", [slice(0, 16), slice(4, 9), slice(15, 16)])
-def test_band_columns_equal_the_whole_grid_splat(band):
+def test_band_columns_equal_the_whole_grid_splat(band, threshold):
     g = _random_gaussians(300, seed=1)
-    occupied = BandColumns(CONFIG).refresh(g, SCENE, band)
-    expected = occupied_columns_reference(g, SCENE, band, CONFIG)
+    occupied = BandColumns(CONFIG, occupancy_threshold=threshold).refresh(g, SCENE, band)
+    expected = occupied_columns_reference(g, SCENE, band, CONFIG, threshold)
     assert occupied.shape == SCENE.shape[:2] and 0 < expected.sum() < expected.size
     np.testing.assert_array_equal(occupied, expected)
+
+
+def test_a_higher_occupancy_threshold_leaves_fewer_occupied_columns():
+    g = _random_gaussians(300, seed=1)
+    counts = [occupied_columns_reference(g, SCENE, slice(4, 9), CONFIG, t).sum() for t in (0.5, 0.9, 0.99)]
+    assert counts[0] > counts[1] > counts[2] > 0
 
 
 def test_band_running_sums_match_a_fresh_splat():
@@ -106,8 +114,11 @@ def test_band_columns_splat_only_what_changed_and_stay_exact():
     assert not cols.refresh(Gaussians.empty(), SCENE, slice(0, 5)).any()
 
 
-def test_mapper_columns_equal_the_3d_path_step_by_step(tmp_path):
-    mapper = make_mapper(tmp_path, mapper_kwargs={"columns_rebuild_every": 2})
+@pytest.mark.parametrize("threshold", [None, 0.6])
+def test_mapper_columns_equal_the_3d_path_step_by_step(tmp_path, threshold):
+    mapper = make_mapper(
+        tmp_path, mapper_kwargs={"columns_rebuild_every": 2, "occupancy_threshold": threshold}
+    )
     mapper.reset(SCENE)
     band = slice(3, 11)
     incremental = 0
@@ -116,11 +127,14 @@ def test_mapper_columns_equal_the_3d_path_step_by_step(tmp_path):
         occupied, observed = mapper.columns(band)
         incremental += mapper._band_columns._since_rebuild > 0
         labels = mapper.labels()
-        np.testing.assert_array_equal(labels, labels_from_probs(mapper.occupancy()))
+        probs = torch.from_numpy(mapper.occupancy())
+        np.testing.assert_array_equal(labels, labels_from_probabilities(probs, threshold).numpy())
         np.testing.assert_array_equal(occupied, np.any(labels[:, :, band] > 0, axis=2))
         np.testing.assert_array_equal(observed, np.any(mapper.observed(), axis=2))
     assert 0 < occupied.sum() < occupied.size and 0 < observed.sum() < observed.size
     assert incremental >= 2
+    if threshold is not None:  # the rule is in force: argmax would label other voxels
+        assert (labels_from_probs(mapper.occupancy()) != labels).any()
     mapper.reset(SCENE)
     occupied, observed = mapper.columns(band)
     assert not occupied.any() and not observed.any()

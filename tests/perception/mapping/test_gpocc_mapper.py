@@ -123,3 +123,5 @@ def test_carving_removes_memory_gaussians_seen_as_free_space(tmp_path):
     assert {tuple(np.round(p.astype(np.float32), 4)) for p in (behind, aside)} <= after
     with pytest.raises(ValueError, match="carving_margin"):
         GPOccMapperConfig(carving_margin=-1.0)
+    with pytest.raises(ValueError, match="occupancy_threshold"):
+        GPOccMapperConfig.from_dict({"occupancy_threshold": 0.0})
