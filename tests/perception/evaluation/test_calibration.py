@@ -1,0 +1,58 @@
+"""The embodied calibration sweep against the embodied protocol it varies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from perception.data.datasets import SequenceDataset
+from perception.evaluation.calibration import CalibrationResult, CalibrationSetting, calibrate_embodied
+from perception.evaluation.methods import ModelMethod, load_model
+from perception.evaluation.protocols import evaluate_embodied
+
+
+@pytest.fixture(scope="module")
+def swept(eval_data, tiny_checkpoints):
+    data = SequenceDataset(eval_data)
+    model = load_model(tiny_checkpoints["gpocc_pp"])
+    result = calibrate_embodied(model, data, [0], [None, 0.3, 0.9], [None, 0.1], progress=False)
+    return data, model, result
+
+
+@pytest.mark.parametrize("setting", [CalibrationSetting(None, None), CalibrationSetting(0.3, 0.1)])
+def test_each_setting_scores_what_the_embodied_protocol_scores(swept, setting):
+    data, model, result = swept
+    method = ModelMethod("m", model, mapper_config=setting.mapper_config())
+    expected = evaluate_embodied([method], data, progress=False)["m"].metrics
+    np.testing.assert_array_equal(result.metrics[setting].confusion, expected.confusion)
+    assert expected.confusion.sum() > 0
+
+
+def test_rows_cover_every_setting_and_thresholds_change_the_score(swept):
+    _, _, result = swept
+    rows = result.rows()
+    assert len(rows) == 6 and result.sequences == [0]
+    by = {(r["occupancy_threshold"], r["carving_margin"]): r for r in rows}
+    assert by[(0.9, None)]["recall"] < by[(0.3, None)]["recall"]  # a higher tau keeps fewer voxels
+    assert result.best()["iou"] == max(r["iou"] for r in rows)
+
+
+def test_results_round_trip_and_merge(swept):
+    _, _, result = swept
+    again = CalibrationResult.from_dict(result.to_dict())
+    assert again.rows() == result.rows()
+    other = CalibrationResult.from_dict({**result.to_dict(), "sequences": [1]})
+    again.merge(other)
+    assert again.sequences == [0, 1]
+    doubled = again.metrics[CalibrationSetting(None, None)].confusion
+    np.testing.assert_array_equal(doubled, 2 * result.metrics[CalibrationSetting(None, None)].confusion)
+    with pytest.raises(ValueError, match="scored twice"):
+        again.merge(other)
+
+
+def test_bad_settings_are_errors(swept):
+    data, model, _ = swept
+    with pytest.raises(ValueError, match="thresholds"):
+        calibrate_embodied(model, data, [0], [1.0], [None], progress=False)
+    with pytest.raises(ValueError, match="carving margins"):
+        calibrate_embodied(model, data, [0], [None], [-0.1], progress=False)
