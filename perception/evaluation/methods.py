@@ -36,6 +36,13 @@ def _frame_tensors(frame: Frame, device: torch.device) -> tuple[torch.Tensor, to
     return img.to(device), k.to(device), pose.to(device)
 
 
+def _sensor_depth(model: GPOccModel, frame: Frame, device: torch.device) -> torch.Tensor | None:
+    """``[1, 1, H, W]`` z-depth (metres) for a model on the sensor-depth prior, else None."""
+    if model.config.prior != "sensor_depth":
+        return None
+    return torch.from_numpy(np.asarray(frame.depth, dtype=np.float32))[None, None].to(device)
+
+
 def load_model(path: str | Path, prune_tau: float | None = None, device: str = "cpu") -> GPOccModel:
     """The checkpoint's model in eval mode, optionally with another opacity-pruning threshold."""
     loaded = load_checkpoint(path, device=device)
@@ -65,7 +72,8 @@ class ModelMethod:
         img, k, pose = _frame_tensors(item.frame, self.device)
         self.model.reset_stream()  # the monocular protocol: no history
         with torch.inference_mode():
-            out = self.model(img, k, pose, None, [[item.local_grid]])
+            depth = _sensor_depth(self.model, item.frame, self.device)
+            out = self.model(img, k, pose, depth, [[item.local_grid]])
         return out.occupancy[0, 0].argmax(-1).to(torch.uint8).cpu().numpy()
 
     def new_mapper(self) -> Mapper:
@@ -140,7 +148,7 @@ class DepthBackprojectionMethod:
         self.model.train()  # unpruned: Gaussians stay in anchor order (v, u, k)
         try:
             with torch.inference_mode():
-                out = self.model(img, k, pose)
+                out = self.model(img, k, pose, _sensor_depth(self.model, frame, self.device))
         finally:
             self.model.train(was_training)
         kk = self.model.config.num_anchors

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
+import torch
 
 from gpocc_env.core.classes import NUM_CLASSES
 from gpocc_env.mappers.protocol import occupancy_labels
@@ -19,6 +21,9 @@ from perception.evaluation import (
     load_model,
     sequence_frames,
 )
+from perception.models import GPOccModel, preset
+from perception.priors.sensor_depth import downsample_depth_to_range
+from tests.perception.tiny_model import TINY_MODEL
 
 
 class _TruthMapper:
@@ -128,3 +133,24 @@ def test_no_pruning_model_keeps_every_gaussian(tiny_checkpoints):
     assert unpruned.config.prune_tau == 0.0 and pruned.config.prune_tau > 0
     for a, b in zip(pruned.state_dict().values(), unpruned.state_dict().values(), strict=True):
         assert (a == b).all()
+
+
+def test_a_sensor_depth_model_gets_the_frame_depth_under_both_protocols(eval_data):
+    """The RGB-D prior needs the rendered depth; the methods must pass it (and it must matter)."""
+    torch.manual_seed(0)
+    model = GPOccModel(preset("gpocc_pp", prior="sensor_depth", **TINY_MODEL)).eval()
+    data = SequenceDataset(eval_data)
+    method, backproj = ModelMethod("rgbd", model), DepthBackprojectionMethod(model)
+    mono = evaluate_monocular([method, backproj], data, frame_stride=3, progress=False)
+    emb = evaluate_embodied([method], data, progress=False)
+    assert mono["rgbd"].frames == 2 and emb["rgbd"].frames == 6
+    item = sequence_frames(data[0])[0]
+    far = dataclasses.replace(item, frame=dataclasses.replace(item.frame, depth=item.frame.depth * 1.5))
+    assert (method.predict_local(item) != method.predict_local(far)).any()
+    # the back-projected surface points lie at the measured range (4 x 4 block medians)
+    points, _ = backproj.surface_points(item.frame)
+    cam = np.asarray(item.frame.cam_to_world)
+    distance = np.linalg.norm(points - cam[:3, 3], axis=1)
+    k = torch.tensor(item.frame.intrinsics.matrix, dtype=torch.float32)[None]
+    target, valid = downsample_depth_to_range(torch.from_numpy(item.frame.depth).float()[None], k)
+    np.testing.assert_allclose(distance[valid.flatten().numpy()], target[valid].numpy(), rtol=1e-4, atol=1e-4)
