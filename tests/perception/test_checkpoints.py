@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 
@@ -80,3 +82,20 @@ def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
         load_checkpoint(tmp_path / "noconfig.pt")
     with pytest.raises(ValueError, match="differs"):
         save_checkpoint(tmp_path / "x.pt", model, preset("gpocc_pp"))
+
+
+SHIPPED = {  # file: (fusion, offsets, anchors per ray, prior), as README and perception.md describe them
+    "gpocc_pp.pt": ("temporal", True, 16, "builtin"),
+    "gpocc.pt": ("none", False, 16, "builtin"),
+    "gpocc_fusion.pt": ("temporal", False, 16, "builtin"),
+    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin"),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_checkpoints_load_and_are_the_models_they_are_named_for(name):
+    path = Path(__file__).resolve().parents[2] / "assets" / "checkpoints" / name
+    assert path.stat().st_size <= 20 * 2**20  # the limit per checkpoint
+    c = load_checkpoint(path).config
+    assert (c.fusion, c.offsets, c.num_anchors, c.prior) == SHIPPED[name]
