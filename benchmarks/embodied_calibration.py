@@ -3,6 +3,7 @@
 Streams the chosen sequences of the calibration split (the train split: val stays unseen) through a
 checkpoint's mapper once, replays the model's outputs for every carving margin and scores every
 occupancy threshold on the same memory (:func:`perception.evaluation.calibration.calibrate_embodied`).
+``--prune-tau`` scores the checkpoint with another opacity-pruning threshold.
 Prints IoU, mIoU, precision and recall per setting and the best one by IoU, and writes the summed
 confusion matrices as JSON so that runs over disjoint sequences in parallel processes can be merged.
 
@@ -59,6 +60,9 @@ def main() -> None:
     p.add_argument("--sequences", default="0-7", help="sequence indices, e.g. 0-3,8")
     p.add_argument("--thresholds", default=THRESHOLDS, help="occupancy thresholds; none = argmax")
     p.add_argument("--carving-margins", default=CARVING_MARGINS, help="metres; none = carving off")
+    p.add_argument(
+        "--prune-tau", type=float, default=None, help="opacity-pruning threshold (default: the checkpoint's)"
+    )
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--out", help="write the confusion matrices here (JSON)")
     p.add_argument("--merge", nargs="+", metavar="JSON", help="print the table of these runs merged")
@@ -73,7 +77,7 @@ def main() -> None:
         p.error("give a checkpoint and --data (or --merge JSON ...)")
     torch.set_num_threads(args.threads)
     result = calibrate_embodied(
-        load_model(args.checkpoint),
+        load_model(args.checkpoint, prune_tau=args.prune_tau),
         SequenceDataset(args.data),
         parse_sequences(args.sequences),
         parse_values(args.thresholds),
