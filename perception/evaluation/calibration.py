@@ -6,8 +6,10 @@ argmax, right for one frame, then over-reports occupancy (on the shipped GPOcc++
 0-7: precision 27 % at recall 75 %). :func:`calibrate_embodied` streams each sequence through the
 model once, replays the model's outputs into one :class:`~perception.mapping.GPOccMapper` per
 carving setting, splats each memory once and scores every threshold on it. It is the embodied
-protocol (:func:`~perception.evaluation.protocols.evaluate_embodied`) with the decision rule varied;
-the argmax row equals that protocol's score (the tests check it).
+protocol (:func:`~perception.evaluation.protocols.evaluate_embodied`) with the decision rule varied:
+each setting scores what that protocol scores with the mapper so configured (the tests check it).
+Opacity pruning belongs to the model: pass one loaded with another ``prune_tau``
+(:func:`~perception.evaluation.methods.load_model`) to calibrate it too.
 
 Pick the setting on the train split and only then score it on val: the val split stays unseen.
 ``benchmarks/embodied_calibration.py`` is the command line.
@@ -39,10 +41,11 @@ class CalibrationSetting:
     carving_margin: float | None
 
     def mapper_config(self) -> GPOccMapperConfig:
+        carving = {} if self.carving_margin is None else {"carving_margin": self.carving_margin}
         return GPOccMapperConfig(
             free_space_carving=self.carving_margin is not None,
-            carving_margin=0.24 if self.carving_margin is None else self.carving_margin,
             occupancy_threshold=self.occupancy_threshold,
+            **carving,
         )
 
     def label(self) -> str:
