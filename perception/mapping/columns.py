@@ -27,8 +27,8 @@ The sums are rebuilt from scratch when most Gaussians changed, on another grid o
 Tolerance against the whole-grid splat: the same per-pair contributions (same grid coordinates,
 same cut-off cubes, up to float32 rounding) summed in another order, so the field sums agree to
 float32 rounding (the tests check 1e-5) and an occupied bit can differ only in a column where the
-best class and "empty" are within that of each other. The tests check exact equality of the rasters
-on random models.
+best class and "empty" (with a threshold: the occupancy and the threshold) are within that of each
+other. The tests check exact equality of the rasters on random models.
 """
 
 from __future__ import annotations
