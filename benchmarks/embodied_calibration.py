@@ -1,7 +1,8 @@
-"""Benchmark: calibrate the embodied decision rule (occupancy threshold x free-space carving) on train.
+"""Benchmark: calibrate the embodied decision rule (threshold x carving x merge radius) on train.
 
 Streams the chosen sequences of the calibration split (the train split: val stays unseen) through a
-checkpoint's mapper once, replays the model's outputs for every carving margin and scores every
+checkpoint's mapper once, replays the model's outputs for every carving margin and memory merge
+radius and scores every
 occupancy threshold on the same memory (:func:`perception.evaluation.calibration.calibrate_embodied`).
 ``--prune-tau`` scores the checkpoint with another opacity-pruning threshold.
 Prints IoU, mIoU, precision and recall per setting and the best one by IoU, and writes the summed
@@ -61,6 +62,9 @@ def main() -> None:
     p.add_argument("--thresholds", default=THRESHOLDS, help="occupancy thresholds; none = argmax")
     p.add_argument("--carving-margins", default=CARVING_MARGINS, help="metres; none = carving off")
     p.add_argument(
+        "--merge-radii", default="none", help="memory merge radii, metres; none = the default (0.02)"
+    )
+    p.add_argument(
         "--prune-tau", type=float, default=None, help="opacity-pruning threshold (default: the checkpoint's)"
     )
     p.add_argument("--threads", type=int, default=1)
@@ -82,6 +86,7 @@ def main() -> None:
         parse_sequences(args.sequences),
         parse_values(args.thresholds),
         parse_values(args.carving_margins),
+        parse_values(args.merge_radii),
     )
     if args.out:
         Path(args.out).write_text(json.dumps(result.to_dict()))

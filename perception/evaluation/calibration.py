@@ -1,11 +1,12 @@
-"""Calibrating the embodied decision rule on the train split (occupancy threshold x free-space carving).
+"""Calibrating the embodied decision rule on the train split (threshold x carving x merge radius).
 
 The embodied memory splats the Gaussians of all the frames of a sequence together, so a voxel's
 ``occ = 1 - prod_i (1 - g_i)`` (paper sec:gs2occ) collects the hedges of every frame that saw it; the
 argmax, right for one frame, then over-reports occupancy (on the shipped GPOcc++, train sequences
 0-7: precision 27 % at recall 75 %). :func:`calibrate_embodied` streams each sequence through the
 model once, replays the model's outputs into one :class:`~perception.mapping.GPOccMapper` per
-carving setting, splats each memory once and scores every threshold on it. It is the embodied
+carving margin and memory merge radius (the paper's ``epsilon``, sec:online), splats each memory
+once and scores every threshold on it. It is the embodied
 protocol (:func:`~perception.evaluation.protocols.evaluate_embodied`) with the decision rule varied:
 each setting scores what that protocol scores with the mapper so configured (the tests check it).
 Opacity pruning belongs to the model: pass one loaded with another ``prune_tau``
@@ -29,20 +30,26 @@ from gpocc_env.metrics.occupancy import OccupancyMetrics
 from perception.data.datasets import SequenceDataset
 from perception.evaluation.protocols import sequence_frames
 from perception.mapping import GPOccMapper, GPOccMapperConfig
+from perception.memory import MemoryConfig
 from perception.models.gpocc import GPOccModel
 from perception.splatting.fields import check_occupancy_threshold, labels_from_probabilities
 
 
 @dataclass(frozen=True)
 class CalibrationSetting:
-    """One decision rule: the occupancy threshold (None = argmax) and the carving margin (None = off)."""
+    """One decision rule: the occupancy threshold (None = argmax), the carving margin (None = off)
+    and the memory's merge radius ``epsilon`` (None = :class:`~perception.memory.MemoryConfig`'s
+    default, the paper's 0.02 m)."""
 
     occupancy_threshold: float | None
     carving_margin: float | None
+    merge_radius: float | None = None
 
     def mapper_config(self) -> GPOccMapperConfig:
         carving = {} if self.carving_margin is None else {"carving_margin": self.carving_margin}
+        memory = MemoryConfig() if self.merge_radius is None else MemoryConfig(merge_radius=self.merge_radius)
         return GPOccMapperConfig(
+            memory=memory,
             free_space_carving=self.carving_margin is not None,
             occupancy_threshold=self.occupancy_threshold,
             **carving,
@@ -51,7 +58,8 @@ class CalibrationSetting:
     def label(self) -> str:
         tau = "argmax" if self.occupancy_threshold is None else f"tau={self.occupancy_threshold}"
         carve = "no carving" if self.carving_margin is None else f"carving {self.carving_margin} m"
-        return f"{tau}, {carve}"
+        radius = "" if self.merge_radius is None else f", merge radius {self.merge_radius} m"
+        return f"{tau}, {carve}{radius}"
 
 
 @dataclass
@@ -80,6 +88,7 @@ class CalibrationResult:
                     "setting": s.label(),
                     "occupancy_threshold": s.occupancy_threshold,
                     "carving_margin": s.carving_margin,
+                    "merge_radius": s.merge_radius,
                     "iou": 100.0 * m.iou(),
                     "miou": 100.0 * m.miou(),
                     "precision": 100.0 * tp / max(tp + fp, 1),
@@ -99,6 +108,7 @@ class CalibrationResult:
                 {
                     "occupancy_threshold": s.occupancy_threshold,
                     "carving_margin": s.carving_margin,
+                    "merge_radius": s.merge_radius,
                     "confusion": m.confusion.tolist(),
                 }
                 for s, m in self.metrics.items()
@@ -111,7 +121,11 @@ class CalibrationResult:
         for row in d["settings"]:
             m = OccupancyMetrics()
             m.confusion = np.asarray(row["confusion"], dtype=np.int64)
-            out.metrics[CalibrationSetting(row["occupancy_threshold"], row["carving_margin"])] = m
+            # .get: files written before the merge radius was an axis hold the default radius
+            setting = CalibrationSetting(
+                row["occupancy_threshold"], row["carving_margin"], row.get("merge_radius")
+            )
+            out.metrics[setting] = m
         return out
 
 
@@ -154,9 +168,10 @@ def calibrate_embodied(
     sequences: Sequence[int],
     thresholds: Sequence[float | None],
     carving_margins: Sequence[float | None],
+    merge_radii: Sequence[float | None] = (None,),
     progress: bool = True,
 ) -> CalibrationResult:
-    """Score every (threshold, carving margin) pair under the embodied protocol on ``sequences``.
+    """Score every (threshold, carving margin, merge radius) under the embodied protocol on ``sequences``.
 
     Args:
         model: The model, in eval mode (it runs once per sequence).
@@ -164,6 +179,7 @@ def calibrate_embodied(
         sequences: Indices into ``data``.
         thresholds: Occupancy thresholds in (0, 1); None is the argmax.
         carving_margins: Free-space carving margins (metres); None is carving off.
+        merge_radii: Memory merge radii ``epsilon`` (metres); None is the memory's default.
         progress: A tqdm bar over the sequences.
     """
     for t in thresholds:
@@ -171,7 +187,15 @@ def calibrate_embodied(
     for c in carving_margins:
         if c is not None and not c >= 0:
             raise ValueError(f"calibrate_embodied: carving margins must be None or >= 0 m, got {c!r}")
-    settings = {c: [CalibrationSetting(t, c) for t in thresholds] for c in carving_margins}
+    for r in merge_radii:
+        if r is not None and not r > 0:
+            raise ValueError(f"calibrate_embodied: merge radii must be None or > 0 m, got {r!r}")
+    # one mapper (one memory) per (carving, radius); the thresholds only change the decision
+    settings = {
+        (c, r): [CalibrationSetting(t, c, r) for t in thresholds]
+        for c in carving_margins
+        for r in merge_radii
+    }
     result = CalibrationResult(sequences=[int(s) for s in sequences])
     result.metrics = {s: OccupancyMetrics() for row in settings.values() for s in row}
     model.eval()
