@@ -3,11 +3,18 @@
 A checkpoint is a plain dict written with ``torch.save``::
 
     {"format": "gpocc-env/gpocc-checkpoint", "format_version": 1, "package_version": "0.1.0",
-     "config": GPOccConfig.to_dict(), "state_dict": {...tensors...}, "extra": {...plain values...}}
+     "config": GPOccConfig.to_dict(), "state_dict": {...tensors...}, "extra": {...plain values...},
+     "mapper_defaults": {...GPOccMapperConfig fields...}}
 
 and read back with ``torch.load(weights_only=True)``, which only un-pickles tensors and plain
 containers: a file cannot run code on load. ``extra`` (e.g. the training step, metrics) must hold
 only str / int / float / bool / None / lists / dicts / tensors.
+
+``mapper_defaults`` (optional; older files have none) holds the embodied mapper settings calibrated
+for these weights on the train split, e.g. ``{"occupancy_threshold": 0.999}``
+(``benchmarks/embodied_calibration.py``): a decision rule fitted to one checkpoint belongs with it,
+not in a global default. :meth:`perception.mapping.GPOccMapper.from_checkpoint` and the evaluation
+start from them; a setting given explicitly wins.
 """
 
 from __future__ import annotations
@@ -50,12 +57,14 @@ class LoadedCheckpoint:
         config: Its configuration.
         extra: The ``extra`` dict given to :func:`save_checkpoint`.
         package_version: Version of gpocc-env that wrote the file.
+        mapper_defaults: The embodied mapper settings calibrated for these weights (module docstring).
     """
 
     model: GPOccModel
     config: GPOccConfig
     extra: dict[str, Any] = field(default_factory=dict)
     package_version: str = ""
+    mapper_defaults: dict[str, Any] = field(default_factory=dict)
 
 
 def save_checkpoint(
@@ -63,6 +72,7 @@ def save_checkpoint(
     model: GPOccModel,
     config: GPOccConfig | None = None,
     extra: dict[str, Any] | None = None,
+    mapper_defaults: dict[str, Any] | None = None,
 ) -> Path:
     """Write ``model``'s weights and config to ``path`` (parent folders are created).
 
@@ -71,10 +81,15 @@ def save_checkpoint(
         model: The model to save.
         config: Its config; defaults to ``model.config`` and must equal it when given.
         extra: Plain values stored alongside (training step, metrics, ...).
+        mapper_defaults: :class:`~perception.mapping.GPOccMapperConfig` fields calibrated for these
+            weights (module docstring); checked here, so a bad one fails on save, not on load.
     """
     config = model.config if config is None else config
     if config != model.config:
         raise ValueError("save_checkpoint: config differs from model.config; pass the model's own config")
+    mapper_defaults = dict(mapper_defaults or {})
+    if mapper_defaults:
+        check_mapper_defaults(mapper_defaults, "save_checkpoint mapper_defaults")
     payload = {
         "format": CHECKPOINT_FORMAT,
         "format_version": CHECKPOINT_FORMAT_VERSION,
@@ -82,6 +97,7 @@ def save_checkpoint(
         "config": config.to_dict(),
         "state_dict": {k: v.detach().cpu() for k, v in model.state_dict().items()},
         "extra": dict(extra or {}),
+        "mapper_defaults": mapper_defaults,
     }
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -90,6 +106,16 @@ def save_checkpoint(
     tmp.replace(path)  # atomic: a crash never leaves a half-written checkpoint behind
     logger.info("saved checkpoint %s", path)
     return path
+
+
+def check_mapper_defaults(defaults: dict[str, Any], where: str) -> None:
+    """Raise ValueError, naming ``where``, unless ``defaults`` builds a valid mapper config."""
+    from perception.mapping import GPOccMapperConfig  # the mapping package imports this module's users
+
+    try:
+        GPOccMapperConfig.from_dict(defaults)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: not valid GPOccMapperConfig fields ({exc})") from exc
 
 
 def read_checkpoint(path: str | Path) -> dict[str, Any]:
@@ -151,5 +177,14 @@ def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> Loa
             f"{path}: weights do not match the model its config builds "
             f"(missing {result.missing_keys[:5]}, unexpected {result.unexpected_keys[:5]})"
         )
+    mapper_defaults = dict(payload.get("mapper_defaults") or {})
+    try:
+        check_mapper_defaults(mapper_defaults, f"{path}: its mapper_defaults")
+    except ValueError as exc:
+        raise CheckpointError(
+            f"{exc}; re-save it with valid ones (perception.checkpoints.save_checkpoint)"
+        ) from exc
     model.to(device).eval()
-    return LoadedCheckpoint(model, config, dict(payload.get("extra", {})), str(payload["package_version"]))
+    return LoadedCheckpoint(
+        model, config, dict(payload.get("extra", {})), str(payload["package_version"]), mapper_defaults
+    )

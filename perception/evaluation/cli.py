@@ -18,7 +18,27 @@ from pathlib import Path
 
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
-from perception.evaluation.run import CARVING_SUFFIX, NO_PRUNING_NAME, ROLE_NAMES, EvalConfig, evaluate
+from perception.evaluation.run import (
+    CARVING_SUFFIX,
+    EMBODIED_RULES,
+    NO_PRUNING_NAME,
+    ROLE_NAMES,
+    WITH_PRUNING_NAME,
+    EvalConfig,
+    evaluate,
+)
+
+
+def parse_rule(text: str) -> float | str:
+    """``--embodied-occupancy-threshold``: 'checkpoint', 'argmax' or a number."""
+    if text in EMBODIED_RULES:
+        return text
+    try:
+        return float(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(
+            f"expected one of {EMBODIED_RULES} or a number in (0, 1), got {text!r}"
+        ) from exc
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -38,18 +58,30 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--main", default="gpocc_pp", help="role of the model the depth back-projection baseline uses"
     )
     p.add_argument(
-        "--no-pruning-of", default="gpocc", help="role re-evaluated without opacity pruning ('none' = skip)"
+        "--pruning-ablation-of",
+        "--no-pruning-of",  # its name before shipped checkpoints could be unpruned
+        dest="pruning_ablation_of",
+        default="gpocc",
+        help="role re-evaluated at the other opacity-pruning setting: without pruning if its checkpoint "
+        "prunes, else with the paper's 0.01 ('none' = skip)",
     )
-    p.add_argument("--no-pruning-only", action="store_true", help="score only the no-pruning variant")
+    p.add_argument(
+        "--pruning-ablation-only",
+        "--no-pruning-only",
+        dest="pruning_ablation_only",
+        action="store_true",
+        help="score only the pruning-ablation row",
+    )
     p.add_argument(
         "--carving-of", default=None, help="role re-evaluated with the mapper's free-space carving on"
     )
     p.add_argument(
         "--embodied-occupancy-threshold",
-        type=float,
-        default=None,
+        type=parse_rule,
+        default="checkpoint",
         metavar="TAU",
-        help="embodied protocol: a voxel is occupied when 1 - p_empty > TAU (default: the paper's argmax)",
+        help="embodied protocol: a voxel is occupied when 1 - p_empty > TAU; 'argmax' (the paper) or "
+        "'checkpoint' (default: each checkpoint's calibrated rule, argmax where it has none)",
     )
     p.add_argument("--no-baselines", action="store_true", help="skip the oracle and depth back-projection")
     p.add_argument("--frame-stride", type=int, default=1, help="monocular protocol: every N-th frame")
@@ -69,6 +101,7 @@ def merge_main(argv: list[str]) -> None:
         *ROLE_NAMES.values(),
         *(name + CARVING_SUFFIX for name in ROLE_NAMES.values()),
         NO_PRUNING_NAME,
+        WITH_PRUNING_NAME,
         DepthBackprojectionMethod.name,
     ]
     _, md = write_report(merge_results(parts, order), out)
@@ -89,18 +122,18 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"--checkpoint expects ROLE=PATH, got {spec!r}")
         pairs.append((role, path))
     roles = [r for r, _ in pairs]
-    no_pruning = (
+    pruning_ablation = (
         None
-        if args.no_pruning_of.lower() == "none" or args.no_pruning_of not in roles
-        else args.no_pruning_of
+        if args.pruning_ablation_of.lower() == "none" or args.pruning_ablation_of not in roles
+        else args.pruning_ablation_of
     )
     config = EvalConfig(
         data_dir=args.data,
         out_dir=args.out,
         checkpoints=tuple(pairs),
         main=args.main,
-        no_pruning_of=no_pruning,
-        no_pruning_only=args.no_pruning_only,
+        pruning_ablation_of=pruning_ablation,
+        pruning_ablation_only=args.pruning_ablation_only,
         carving_of=args.carving_of,
         embodied_occupancy_threshold=args.embodied_occupancy_threshold,
         baselines=not args.no_baselines,

@@ -103,6 +103,13 @@ def write_report(results: dict[str, Any], out_dir: str | Path) -> tuple[Path, Pa
     return js, md
 
 
+def _protocol_settings(part: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    settings = {k: part["config"].get(k) for k in keys}  # .get: reports older than the threshold
+    if settings["embodied_occupancy_threshold"] is None:  # its value before "checkpoint" existed
+        settings["embodied_occupancy_threshold"] = "argmax"
+    return settings
+
+
 def merge_results(parts: list[dict[str, Any]], order: list[str] | None = None) -> dict[str, Any]:
     """Union of the methods of several ``evaluate`` results on the same data (e.g. run in parallel processes).
 
@@ -115,9 +122,9 @@ def merge_results(parts: list[dict[str, Any]], order: list[str] | None = None) -
     if not parts:
         raise ValueError("merge_results: nothing to merge")
     keys = ("data_dir", "frame_stride", "max_sequences", "embodied_occupancy_threshold")
-    first = {k: parts[0]["config"].get(k) for k in keys}  # .get: reports older than the threshold
+    first = _protocol_settings(parts[0], keys)
     for p in parts[1:]:
-        other = {k: p["config"].get(k) for k in keys}
+        other = _protocol_settings(p, keys)
         if other != first:
             raise ValueError(
                 f"merge_results: parts differ in their data / protocol settings: {first} vs {other}"

@@ -1,8 +1,14 @@
 """``evaluate(config)``: every method under both protocols in one run, then the tables and JSON.
 
 The methods: the models given (by their role: ``gpocc_pp``, ``gpocc``, ``gpocc_fusion``,
-``gpocc_no_ray_sampling``), "without opacity pruning" (GPOcc with tau = 0, as the paper's Table 4),
-and the baselines on the main model: the oracle mapper and depth back-projection.
+``gpocc_no_ray_sampling``), the pruning ablation (the paper's Table 4: GPOcc at the other opacity
+pruning setting, "w/o opacity pruning" for a checkpoint that prunes, "with opacity pruning" at the
+paper's tau = 0.01 for one shipped unpruned), and the baselines on the main model: the oracle mapper
+and depth back-projection.
+
+Each model's embodied mapper starts from its checkpoint's ``mapper_defaults`` (the decision rule
+calibrated for it on the train split, :mod:`perception.checkpoints`), so the evaluation scores what
+the env runs; ``embodied_occupancy_threshold`` overrides the threshold for every model.
 """
 
 from __future__ import annotations
@@ -12,16 +18,18 @@ import logging
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import torch
 
+from perception.checkpoints import read_checkpoint
 from perception.data.datasets import SequenceDataset
 from perception.data.shards import read_manifest
 from perception.evaluation.methods import DepthBackprojectionMethod, ModelMethod, OracleMethod, load_model
 from perception.evaluation.protocols import evaluate_embodied, evaluate_monocular
 from perception.evaluation.report import write_report
 from perception.mapping import GPOccMapperConfig
+from perception.models import GPOccModel
 from perception.splatting.fields import check_occupancy_threshold
 
 logger = logging.getLogger(__name__)
@@ -34,6 +42,10 @@ ROLE_NAMES: dict[str, str] = {
     "gpocc_pp": "GPOcc++",
 }
 NO_PRUNING_NAME = "w/o opacity pruning"
+PAPER_PRUNE_TAU = 0.01  # the paper's opacity-pruning threshold (sec:gs2occ)
+WITH_PRUNING_NAME = f"with opacity pruning (tau = {PAPER_PRUNE_TAU})"
+EmbodiedRule = Literal["checkpoint", "argmax"]
+EMBODIED_RULES: tuple[str, ...] = ("checkpoint", "argmax")
 CARVING_SUFFIX = " + free-space carving"  # row of ``carving_of``: ROLE_NAMES[role] + this
 
 
@@ -44,15 +56,18 @@ class EvalConfig:
     out_dir: Where ``results.json`` / ``results.md`` go.
     checkpoints: ``((role, path), ...)``; roles are the keys of :data:`ROLE_NAMES`.
     main: Role whose model the depth back-projection baseline uses.
-    no_pruning_of: Role evaluated again with opacity pruning off (None = skip).
-    no_pruning_only: Score only that no-pruning variant, not the checkpoints themselves (to split a
+    pruning_ablation_of: Role evaluated again at the other opacity-pruning setting (None = skip):
+        without pruning if its checkpoint prunes, else with the paper's tau = 0.01.
+    pruning_ablation_only: Score only that ablation row, not the checkpoints themselves (to split a
         long evaluation over parallel processes; merge them with ``cli --merge``).
     carving_of: Role evaluated again with the mapper's free-space carving on (None = skip); the
         monocular protocol has no memory, so that row repeats the role's own there.
-    embodied_occupancy_threshold: The embodied protocol's decision rule for every learned model's
-        mapper (:attr:`~perception.mapping.GPOccMapperConfig.occupancy_threshold`): None (the
-        paper's argmax) or a ``tau`` calibrated on the train split
-        (``benchmarks/embodied_calibration.py``). The monocular protocol always takes the argmax.
+    embodied_occupancy_threshold: The embodied protocol's decision rule for the learned models'
+        mappers (:attr:`~perception.mapping.GPOccMapperConfig.occupancy_threshold`):
+        ``"checkpoint"`` (default) takes each checkpoint's calibrated one (argmax where it has
+        none), ``"argmax"`` the paper's rule for all, a ``tau`` in (0, 1) that threshold for all
+        (calibrate it on the train split: ``benchmarks/embodied_calibration.py``). The monocular
+        protocol always takes the argmax.
     baselines: Also run the oracle mapper and depth back-projection.
     frame_stride: Monocular protocol: score every ``frame_stride``-th frame of each sequence.
     max_sequences: Use the first N sequences (None = all).
@@ -65,10 +80,10 @@ class EvalConfig:
     out_dir: str
     checkpoints: tuple[tuple[str, str], ...]
     main: str = "gpocc_pp"
-    no_pruning_of: str | None = "gpocc"
-    no_pruning_only: bool = False
+    pruning_ablation_of: str | None = "gpocc"
+    pruning_ablation_only: bool = False
     carving_of: str | None = None
-    embodied_occupancy_threshold: float | None = None
+    embodied_occupancy_threshold: float | EmbodiedRule = "checkpoint"
     baselines: bool = True
     frame_stride: int = 1
     max_sequences: int | None = None
@@ -86,17 +101,25 @@ class EvalConfig:
             raise ValueError(f"EvalConfig.checkpoints: a role appears twice: {roles}")
         if self.baselines and self.main not in roles:
             raise ValueError(f"EvalConfig.main={self.main!r} must be one of the given roles {roles}")
-        if self.no_pruning_of is not None and self.no_pruning_of not in roles:
+        if self.pruning_ablation_of is not None and self.pruning_ablation_of not in roles:
             raise ValueError(
-                f"EvalConfig.no_pruning_of={self.no_pruning_of!r} must be one of {roles} or None"
+                f"EvalConfig.pruning_ablation_of={self.pruning_ablation_of!r} must be one of {roles} or None"
             )
         if self.carving_of is not None and self.carving_of not in roles:
             raise ValueError(f"EvalConfig.carving_of={self.carving_of!r} must be one of {roles} or None")
-        check_occupancy_threshold(
-            self.embodied_occupancy_threshold, "EvalConfig.embodied_occupancy_threshold"
-        )
-        if self.no_pruning_only and (self.no_pruning_of is None or self.baselines):
-            raise ValueError("EvalConfig.no_pruning_only needs no_pruning_of set and baselines=False")
+        rule = self.embodied_occupancy_threshold
+        if isinstance(rule, str):
+            if rule not in EMBODIED_RULES:
+                raise ValueError(
+                    f"EvalConfig.embodied_occupancy_threshold must be one of {EMBODIED_RULES} or a "
+                    f"threshold in (0, 1), got {rule!r}"
+                )
+        else:
+            check_occupancy_threshold(rule, "EvalConfig.embodied_occupancy_threshold")
+        if self.pruning_ablation_only and (self.pruning_ablation_of is None or self.baselines):
+            raise ValueError(
+                "EvalConfig.pruning_ablation_only needs pruning_ablation_of set and baselines=False"
+            )
         if self.frame_stride < 1 or (self.max_sequences is not None and self.max_sequences < 1):
             raise ValueError("EvalConfig: frame_stride and max_sequences must be >= 1")
         for _, path in self.checkpoints:
@@ -109,6 +132,25 @@ class EvalConfig:
         return d
 
 
+def pruning_ablation(model: GPOccModel) -> tuple[str, float]:
+    """The pruning ablation's row name and opacity threshold: the other setting than the model's."""
+    if model.config.prune_tau > 0:
+        return NO_PRUNING_NAME, 0.0
+    return WITH_PRUNING_NAME, PAPER_PRUNE_TAU
+
+
+def describe_rules(rules: dict[str, float | None]) -> str:
+    """The report's "embodied decision rule" line from each learned row's threshold (None = argmax)."""
+
+    def one(tau: float | None) -> str:
+        return "argmax (paper)" if tau is None else f"occupied when 1 - p_empty > {tau}"
+
+    taus = set(rules.values())
+    if len(taus) <= 1:
+        return one(next(iter(taus), None))
+    return "each checkpoint's calibrated rule: " + "; ".join(f"{n}: {one(t)}" for n, t in rules.items())
+
+
 def evaluate(config: EvalConfig) -> dict[str, Any]:
     """Run every method on both protocols; write ``results.json`` and ``results.md``; return the results."""
     if config.threads:
@@ -116,39 +158,40 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
     data = SequenceDataset(config.data_dir)
     manifest = read_manifest(Path(config.data_dir))
     models = {role: load_model(path, device=config.device) for role, path in config.checkpoints}
+    defaults = {role: read_checkpoint(path).get("mapper_defaults") or {} for role, path in config.checkpoints}
+    rule = config.embodied_occupancy_threshold
+
+    def mapper_config(role: str, **fields: Any) -> GPOccMapperConfig:
+        settings = {**defaults[role], **fields}
+        if rule != "checkpoint":
+            settings["occupancy_threshold"] = None if rule == "argmax" else rule
+        return GPOccMapperConfig.from_dict(settings)
+
     methods: list[Any] = []
     params: dict[str, int | None] = {}
-    tau = config.embodied_occupancy_threshold
-    mapper_config = GPOccMapperConfig(occupancy_threshold=tau)
+    rules: dict[str, float | None] = {}
     if config.baselines:
         methods.append(OracleMethod())
         params[OracleMethod.name] = None
     for role in ROLE_NAMES:  # table order
-        if role in models and not config.no_pruning_only:
-            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, mapper_config))
+        if role in models and not config.pruning_ablation_only:
+            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, mapper_config(role)))
             params[ROLE_NAMES[role]] = models[role].num_parameters()["total"]
-    if config.no_pruning_of is not None:
-        path = dict(config.checkpoints)[config.no_pruning_of]
-        methods.append(
-            ModelMethod(
-                NO_PRUNING_NAME,
-                load_model(path, prune_tau=0.0, device=config.device),
-                config.device,
-                mapper_config,
-            )
-        )
-        params[NO_PRUNING_NAME] = models[config.no_pruning_of].num_parameters()["total"]
+            rules[ROLE_NAMES[role]] = mapper_config(role).occupancy_threshold
+    pruning_name = NO_PRUNING_NAME
+    if config.pruning_ablation_of is not None:
+        role = config.pruning_ablation_of
+        pruning_name, prune_tau = pruning_ablation(models[role])
+        ablated = load_model(dict(config.checkpoints)[role], prune_tau=prune_tau, device=config.device)
+        methods.append(ModelMethod(pruning_name, ablated, config.device, mapper_config(role)))
+        params[pruning_name] = models[role].num_parameters()["total"]
+        rules[pruning_name] = mapper_config(role).occupancy_threshold
     if config.carving_of is not None:
         name = ROLE_NAMES[config.carving_of] + CARVING_SUFFIX
-        methods.append(
-            ModelMethod(
-                name,
-                models[config.carving_of],
-                config.device,
-                mapper_config=GPOccMapperConfig(free_space_carving=True, occupancy_threshold=tau),
-            )
-        )
+        carving = mapper_config(config.carving_of, free_space_carving=True)
+        methods.append(ModelMethod(name, models[config.carving_of], config.device, carving))
         params[name] = models[config.carving_of].num_parameters()["total"]
+        rules[name] = carving.occupancy_threshold
     if config.baselines:
         name = DepthBackprojectionMethod.name
         methods.append(
@@ -167,7 +210,7 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
         "params": params,
         "ablation_sampling_pruning": [
             ROLE_NAMES["gpocc_no_ray_sampling"],
-            NO_PRUNING_NAME,
+            pruning_name,
             ROLE_NAMES["gpocc"],
         ],
         "ablation_components": [ROLE_NAMES["gpocc"], ROLE_NAMES["gpocc_fusion"], ROLE_NAMES["gpocc_pp"]],
@@ -176,9 +219,7 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
             f"{manifest['config']['frames_per_sequence']} frames, {manifest['config']['image_size']} px)",
             "monocular frames scored": next(iter(mono.values())).frames if mono else 0,
             "frame stride (monocular)": config.frame_stride,
-            "embodied decision rule": "argmax (paper)"
-            if tau is None
-            else f"occupied when 1 - p_empty > {tau}",
+            "embodied decision rule": describe_rules(rules),
             "checkpoints": ", ".join(f"{r}={p}" for r, p in config.checkpoints),
             "device": f"{config.device}, {torch.get_num_threads()} threads",
             "evaluation time (s)": round(time.perf_counter() - t0, 1),

@@ -153,6 +153,10 @@ class GPOccMapper:
     ) -> GPOccMapper:
         """A mapper running the model saved at ``path`` (:func:`perception.checkpoints.save_checkpoint`).
 
+        The settings start from the checkpoint's ``mapper_defaults`` (those calibrated for its
+        weights, e.g. the occupancy threshold); keyword arguments override them one by one, and a
+        ``config`` replaces them all.
+
         Args:
             path: Checkpoint file.
             device: "cpu" or a CUDA device.
@@ -165,7 +169,11 @@ class GPOccMapper:
                 "GPOccMapper.from_checkpoint: pass either config or its fields as keywords, not both"
             )
         loaded = load_checkpoint(path, device=device)
-        return cls(loaded.model, config or GPOccMapperConfig.from_dict(kwargs), device)
+        if config is None:
+            config = GPOccMapperConfig.from_dict({**loaded.mapper_defaults, **kwargs})
+            if loaded.mapper_defaults:
+                logger.info("%s: mapper settings calibrated for it: %s", path, loaded.mapper_defaults)
+        return cls(loaded.model, config, device)
 
     # --- protocol -----------------------------------------------------------------------------------
     def reset(self, scene_grid: VoxelGridSpec) -> None:

@@ -36,6 +36,22 @@ def test_round_trip_restores_config_weights_and_outputs(tmp_path):
     assert not (tmp_path / "sub" / "model.pt.tmp").exists()
 
 
+def test_mapper_defaults_round_trip_and_are_checked(tmp_path):
+    model = GPOccModel(preset("gpocc", **SMALL))
+    plain = load_checkpoint(save_checkpoint(tmp_path / "plain.pt", model))
+    assert plain.mapper_defaults == {}  # files without calibrated settings
+    path = save_checkpoint(tmp_path / "m.pt", model, mapper_defaults={"occupancy_threshold": 0.999})
+    assert load_checkpoint(path).mapper_defaults == {"occupancy_threshold": 0.999}
+    with pytest.raises(ValueError, match=r"mapper_defaults.*occupancy_treshold"):
+        save_checkpoint(tmp_path / "bad.pt", model, mapper_defaults={"occupancy_treshold": 0.9})
+    with pytest.raises(ValueError, match=r"mapper_defaults.*occupancy_threshold"):
+        save_checkpoint(tmp_path / "bad.pt", model, mapper_defaults={"occupancy_threshold": 1.5})
+    assert not (tmp_path / "bad.pt").exists()
+    damaged = _resave(path, tmp_path, mapper_defaults={"occupancy_threshold": -1})
+    with pytest.raises(CheckpointError, match=r"changed\.pt: its mapper_defaults"):
+        load_checkpoint(damaged)
+
+
 def test_a_foreign_pickle_is_refused_without_running_it(tmp_path):
     class Evil:
         def __reduce__(self):

@@ -28,4 +28,10 @@ def tiny_checkpoints(tmp_path_factory):
     for role in ("gpocc", "gpocc_pp"):
         torch.manual_seed(0)
         out[role] = str(save_checkpoint(root / f"{role}.pt", GPOccModel(preset(role, **TINY_MODEL))))
+    # the same GPOcc++ weights shipped the way the built-in checkpoints are: unpruned, with a
+    # calibrated embodied threshold
+    torch.manual_seed(0)
+    model = GPOccModel(preset("gpocc_pp", **TINY_MODEL, prune_tau=0.0))
+    path = save_checkpoint(root / "calibrated.pt", model, mapper_defaults={"occupancy_threshold": 0.6})
+    out["calibrated"] = str(path)
     return out

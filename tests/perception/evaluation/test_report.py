@@ -8,7 +8,9 @@ import pytest
 
 from gpocc_env.core.classes import CLASS_NAMES
 from perception.evaluation import EvalConfig, evaluate
+from perception.evaluation.methods import load_model
 from perception.evaluation.report import class_table, component_table, profile_table, sampling_pruning_table
+from perception.evaluation.run import pruning_ablation
 
 
 def _summary(iou, miou, fps=10.0):
@@ -71,6 +73,41 @@ def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
         assert title in md
 
 
+def test_each_checkpoints_calibrated_rule_is_the_default_and_an_unpruned_one_is_ablated_with_pruning(
+    eval_data, tiny_checkpoints, tmp_path
+):
+    def run(rule, out):
+        config = EvalConfig(
+            data_dir=str(eval_data),
+            out_dir=str(tmp_path / out),
+            checkpoints=(("gpocc", tiny_checkpoints["calibrated"]),),
+            main="gpocc",
+            baselines=False,
+            frame_stride=6,
+            embodied_occupancy_threshold=rule,
+            progress=False,
+        )
+        return evaluate(config)
+
+    def scores(results, name):  # what the confusion matrix gives (not the timing)
+        return {k: v for k, v in results["embodied"][name].items() if k != "fps"}
+
+    default, explicit, argmax = run("checkpoint", "a"), run(0.6, "b"), run("argmax", "c")
+    assert default["meta"]["embodied decision rule"] == "occupied when 1 - p_empty > 0.6"
+    assert argmax["meta"]["embodied decision rule"] == "argmax (paper)"
+    assert scores(default, "GPOcc") == scores(explicit, "GPOcc")
+    assert scores(default, "GPOcc") != scores(argmax, "GPOcc")
+    assert set(default["embodied"]) == {"GPOcc", "with opacity pruning (tau = 0.01)"}
+    assert default["ablation_sampling_pruning"][1] == "with opacity pruning (tau = 0.01)"
+
+
+def test_the_pruning_ablation_takes_the_other_setting(tiny_checkpoints):
+    pruned, unpruned = load_model(tiny_checkpoints["gpocc"]), load_model(tiny_checkpoints["calibrated"])
+    assert pruned.config.prune_tau > 0 and unpruned.config.prune_tau == 0
+    assert pruning_ablation(pruned) == ("w/o opacity pruning", 0.0)
+    assert pruning_ablation(unpruned) == ("with opacity pruning (tau = 0.01)", 0.01)
+
+
 def test_eval_config_checks(tiny_checkpoints, tmp_path):
     with pytest.raises(ValueError, match="carving_of"):
         EvalConfig(
@@ -88,11 +125,22 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
             main="gpocc",
             embodied_occupancy_threshold=1.0,
         )
+    with pytest.raises(ValueError, match="embodied_occupancy_threshold must be one of"):
+        EvalConfig(
+            data_dir=".",
+            out_dir=".",
+            checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
+            main="gpocc",
+            embodied_occupancy_threshold="calibrated",
+        )
     with pytest.raises(ValueError, match="unknown roles"):
         EvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
     with pytest.raises(FileNotFoundError, match="does not exist"):
         EvalConfig(
-            data_dir=".", out_dir=".", checkpoints=(("gpocc_pp", str(tmp_path / "x.pt")),), no_pruning_of=None
+            data_dir=".",
+            out_dir=".",
+            checkpoints=(("gpocc_pp", str(tmp_path / "x.pt")),),
+            pruning_ablation_of=None,
         )
 
 

@@ -82,6 +82,16 @@ def test_factory_builds_the_gpocc_mapper(tmp_path):
         GPOccMapper.from_checkpoint(path, image_sise=(32, 32))
 
 
+def test_the_checkpoints_calibrated_settings_are_the_mappers_defaults(tmp_path):
+    torch.manual_seed(0)
+    defaults = {"occupancy_threshold": 0.9, "free_space_carving": True}
+    path = save_checkpoint(tmp_path / "m.pt", GPOccModel(preset("gpocc", **SMALL)), mapper_defaults=defaults)
+    assert GPOccMapper.from_checkpoint(path).config == GPOccMapperConfig(**defaults)
+    overridden = GPOccMapper.from_checkpoint(path, occupancy_threshold=None).config
+    assert overridden.occupancy_threshold is None and overridden.free_space_carving  # one by one
+    assert GPOccMapper.from_checkpoint(path, config=GPOccMapperConfig()).config == GPOccMapperConfig()
+
+
 def test_free_space_test_matches_the_one_point_reference():
     intr = CameraIntrinsics.from_hfov(80.0, 32, 24)
     pose = pose_from_yaw_pitch(np.array([0.3, 0.2, 1.1]), yaw=0.3, pitch=-0.3)
