@@ -18,7 +18,8 @@ def make_mapper(spec: MapperName | Mapper | None, **kwargs: Any) -> Mapper | Non
         spec: ``"oracle"`` (:class:`OracleMapper`, kwargs go to it), ``"gpocc"`` (the learned GPOcc++
             mapper of the perception package; kwargs: ``checkpoint`` path (default: the bundled
             ``assets/checkpoints/gpocc_pp.pt``), then whatever its
-            ``from_checkpoint`` accepts), an object implementing :class:`Mapper` (returned as is), or
+            ``from_checkpoint`` accepts; the checkpoint's calibrated settings, such as its occupancy
+            threshold, are the defaults), an object implementing :class:`Mapper` (returned as is), or
             None (no perception: the env then offers no ``map`` / ``occupancy`` observation).
         **kwargs: Constructor arguments of the named mapper.
 

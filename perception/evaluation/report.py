@@ -103,6 +103,18 @@ def write_report(results: dict[str, Any], out_dir: str | Path) -> tuple[Path, Pa
     return js, md
 
 
+def describe_rules(rules: dict[str, float | None]) -> str:
+    """The report's "embodied decision rule" line from each learned row's threshold (None = argmax)."""
+
+    def one(tau: float | None) -> str:
+        return "argmax (paper)" if tau is None else f"occupied when 1 - p_empty > {tau}"
+
+    taus = set(rules.values())
+    if len(taus) <= 1:
+        return one(next(iter(taus), None))
+    return "each checkpoint's calibrated rule: " + "; ".join(f"{n}: {one(t)}" for n, t in rules.items())
+
+
 def _protocol_settings(part: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
     settings = {k: part["config"].get(k) for k in keys}  # .get: reports older than the threshold
     if settings["embodied_occupancy_threshold"] is None:  # its value before "checkpoint" existed
@@ -138,10 +150,19 @@ def merge_results(parts: list[dict[str, Any]], order: list[str] | None = None) -
             rows = merged[k]
             names = [n for n in order if n in rows] + [n for n in rows if n not in order]
             merged[k] = {n: rows[n] for n in names}
-    merged["ablation_sampling_pruning"] = parts[0]["ablation_sampling_pruning"]
-    merged["ablation_components"] = parts[0]["ablation_components"]
+    for key in ("ablation_sampling_pruning", "ablation_components"):
+        # each part lists the rows it ran; the longest list gives the order, the others add theirs
+        lists = sorted((p[key] for p in parts), key=len, reverse=True)
+        merged[key] = list(dict.fromkeys(n for names in lists for n in names))
     meta = dict(parts[0]["meta"])
     meta["checkpoints"] = "; ".join(p["meta"]["checkpoints"] for p in parts)
+    if all("embodied_rules" in p for p in parts):
+        merged["embodied_rules"] = {n: t for p in parts for n, t in p["embodied_rules"].items()}
+        meta["embodied decision rule"] = describe_rules(merged["embodied_rules"])
+    else:  # reports older than the per-row rules
+        rules = [r for r in dict.fromkeys(p["meta"].get("embodied decision rule") for p in parts) if r]
+        if rules:
+            meta["embodied decision rule"] = "; ".join(rules)
     meta["evaluation time (s)"] = (
         " + ".join(str(p["meta"]["evaluation time (s)"]) for p in parts) + " (parallel processes)"
     )

@@ -27,7 +27,7 @@ from perception.data.datasets import SequenceDataset
 from perception.data.shards import read_manifest
 from perception.evaluation.methods import DepthBackprojectionMethod, ModelMethod, OracleMethod, load_model
 from perception.evaluation.protocols import evaluate_embodied, evaluate_monocular
-from perception.evaluation.report import write_report
+from perception.evaluation.report import describe_rules, write_report
 from perception.mapping import GPOccMapperConfig
 from perception.models import GPOccModel
 from perception.splatting.fields import check_occupancy_threshold
@@ -139,18 +139,6 @@ def pruning_ablation(model: GPOccModel) -> tuple[str, float]:
     return WITH_PRUNING_NAME, PAPER_PRUNE_TAU
 
 
-def describe_rules(rules: dict[str, float | None]) -> str:
-    """The report's "embodied decision rule" line from each learned row's threshold (None = argmax)."""
-
-    def one(tau: float | None) -> str:
-        return "argmax (paper)" if tau is None else f"occupied when 1 - p_empty > {tau}"
-
-    taus = set(rules.values())
-    if len(taus) <= 1:
-        return one(next(iter(taus), None))
-    return "each checkpoint's calibrated rule: " + "; ".join(f"{n}: {one(t)}" for n, t in rules.items())
-
-
 def evaluate(config: EvalConfig) -> dict[str, Any]:
     """Run every method on both protocols; write ``results.json`` and ``results.md``; return the results."""
     if config.threads:
@@ -178,7 +166,7 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
             methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, mapper_config(role)))
             params[ROLE_NAMES[role]] = models[role].num_parameters()["total"]
             rules[ROLE_NAMES[role]] = mapper_config(role).occupancy_threshold
-    pruning_name = NO_PRUNING_NAME
+    pruning_name = ""
     if config.pruning_ablation_of is not None:
         role = config.pruning_ablation_of
         pruning_name, prune_tau = pruning_ablation(models[role])
@@ -208,9 +196,10 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
         "monocular": {k: v.summary() for k, v in mono.items()},
         "embodied": {k: v.summary() for k, v in emb.items()},
         "params": params,
+        "embodied_rules": rules,
         "ablation_sampling_pruning": [
             ROLE_NAMES["gpocc_no_ray_sampling"],
-            pruning_name,
+            *([pruning_name] if config.pruning_ablation_of is not None else []),
             ROLE_NAMES["gpocc"],
         ],
         "ablation_components": [ROLE_NAMES["gpocc"], ROLE_NAMES["gpocc_fusion"], ROLE_NAMES["gpocc_pp"]],

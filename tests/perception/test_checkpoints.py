@@ -100,12 +100,14 @@ def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
         save_checkpoint(tmp_path / "x.pt", model, preset("gpocc_pp"))
 
 
-SHIPPED = {  # file: (fusion, offsets, anchors per ray, prior, opacity pruning), as README and perception.md say
-    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.01),
-    "gpocc.pt": ("none", False, 16, "builtin", 0.01),
-    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.01),
-    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.01),
-    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0),  # pruning off: calibrated on train
+# file: (fusion, offsets, anchors per ray, prior, opacity pruning, embodied threshold), as README and
+# perception.md say; pruning off and each threshold calibrated on train (perception.md, eighth session)
+SHIPPED = {
+    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.0, 0.9995),
+    "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995),
+    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995),
+    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.9),
 }
 
 
@@ -113,5 +115,7 @@ SHIPPED = {  # file: (fusion, offsets, anchors per ray, prior, opacity pruning),
 def test_shipped_checkpoints_load_and_are_the_models_they_are_named_for(name):
     path = Path(__file__).resolve().parents[2] / "assets" / "checkpoints" / name
     assert path.stat().st_size <= 20 * 2**20  # the limit per checkpoint
-    c = load_checkpoint(path).config
-    assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau) == SHIPPED[name]
+    loaded = load_checkpoint(path)
+    c, tau = loaded.config, loaded.mapper_defaults["occupancy_threshold"]
+    assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau) == SHIPPED[name]
+    assert "calibration" in loaded.extra  # where the threshold came from

@@ -147,11 +147,13 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
 def test_merge_results_unions_methods_and_checks_settings():
     from perception.evaluation.report import merge_results
 
-    def part(name, stride=1, tau=None):
+    def part(name, stride=1, tau=None, ablation=(), rule=None):
         cfg = {"data_dir": "d", "frame_stride": stride, "max_sequences": None}
         if tau is not None:  # reports written before the threshold existed lack the key
             cfg["embodied_occupancy_threshold"] = tau
         meta = {"checkpoints": name, "evaluation time (s)": 1.0}
+        if rule is not None:
+            meta["embodied decision rule"] = rule
         s = _summary(1.0, 2.0)
         return {
             "monocular": {name: s},
@@ -159,7 +161,7 @@ def test_merge_results_unions_methods_and_checks_settings():
             "params": {name: 1},
             "config": cfg,
             "meta": meta,
-            "ablation_sampling_pruning": [],
+            "ablation_sampling_pruning": list(ablation),
             "ablation_components": [],
         }
 
@@ -170,3 +172,16 @@ def test_merge_results_unions_methods_and_checks_settings():
     with pytest.raises(ValueError, match="differ"):
         merge_results([part("A"), part("B", tau=0.9)])
     assert set(merge_results([part("A", tau=0.9), part("B", tau=0.9)])["embodied"]) == {"A", "B"}
+    # a part that ran the pruning ablation lists it; the merged report keeps it, in its place
+    merged = merge_results(
+        [part("A", ablation=("K1", "G"), rule="r1"), part("B", ablation=("K1", "P", "G"), rule="r2")]
+    )
+    assert merged["ablation_sampling_pruning"] == ["K1", "P", "G"]
+    assert merged["meta"]["embodied decision rule"] == "r1; r2"  # reports without per-row rules
+    a, b = part("A"), part("B")
+    a["embodied_rules"], b["embodied_rules"] = {"A": 0.9995}, {"B": 0.9}
+    assert merge_results([a, b])["meta"]["embodied decision rule"] == (
+        "each checkpoint's calibrated rule: A: occupied when 1 - p_empty > 0.9995; B: occupied when 1 - p_empty > 0.9"
+    )
+    b["embodied_rules"] = {"B": 0.9995}
+    assert merge_results([a, b])["meta"]["embodied decision rule"] == "occupied when 1 - p_empty > 0.9995"
