@@ -43,14 +43,20 @@ def _sensor_depth(model: GPOccModel, frame: Frame, device: torch.device) -> torc
     return torch.from_numpy(np.asarray(frame.depth, dtype=np.float32))[None, None].to(device)
 
 
+def with_prune_tau(model: GPOccModel, prune_tau: float | None) -> GPOccModel:
+    """``model`` with another opacity-pruning threshold (same weights, eval mode, same device); None or
+    its own threshold returns ``model`` itself."""
+    if prune_tau is None or prune_tau == model.config.prune_tau:
+        return model
+    device = next(model.parameters()).device
+    out = GPOccModel(model.config.replace(prune_tau=prune_tau))
+    out.load_state_dict(model.state_dict())
+    return out.to(device).eval()
+
+
 def load_model(path: str | Path, prune_tau: float | None = None, device: str = "cpu") -> GPOccModel:
     """The checkpoint's model in eval mode, optionally with another opacity-pruning threshold."""
-    loaded = load_checkpoint(path, device=device)
-    if prune_tau is None or prune_tau == loaded.config.prune_tau:
-        return loaded.model
-    model = GPOccModel(loaded.config.replace(prune_tau=prune_tau))
-    model.load_state_dict(loaded.model.state_dict())
-    return model.to(device).eval()
+    return with_prune_tau(load_checkpoint(path, device=device).model, prune_tau)
 
 
 class ModelMethod:

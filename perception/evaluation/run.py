@@ -22,10 +22,16 @@ from typing import Any, Literal
 
 import torch
 
-from perception.checkpoints import read_checkpoint
+from perception.checkpoints import load_checkpoint
 from perception.data.datasets import SequenceDataset
 from perception.data.shards import read_manifest
-from perception.evaluation.methods import DepthBackprojectionMethod, ModelMethod, OracleMethod, load_model
+from perception.evaluation.methods import (
+    DepthBackprojectionMethod,
+    ModelMethod,
+    OracleMethod,
+    load_model,
+    with_prune_tau,
+)
 from perception.evaluation.protocols import evaluate_embodied, evaluate_monocular
 from perception.evaluation.report import describe_rules, write_report
 from perception.mapping import GPOccMapperConfig
@@ -145,8 +151,9 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
         torch.set_num_threads(config.threads)
     data = SequenceDataset(config.data_dir)
     manifest = read_manifest(Path(config.data_dir))
-    models = {role: load_model(path, device=config.device) for role, path in config.checkpoints}
-    defaults = {role: read_checkpoint(path).get("mapper_defaults") or {} for role, path in config.checkpoints}
+    loaded = {role: load_checkpoint(path, device=config.device) for role, path in config.checkpoints}
+    models = {role: c.model for role, c in loaded.items()}
+    defaults = {role: c.mapper_defaults for role, c in loaded.items()}
     rule = config.embodied_occupancy_threshold
 
     def mapper_config(role: str, **fields: Any) -> GPOccMapperConfig:
@@ -163,17 +170,19 @@ def evaluate(config: EvalConfig) -> dict[str, Any]:
         params[OracleMethod.name] = None
     for role in ROLE_NAMES:  # table order
         if role in models and not config.pruning_ablation_only:
-            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, mapper_config(role)))
+            settings = mapper_config(role)
+            methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, settings))
             params[ROLE_NAMES[role]] = models[role].num_parameters()["total"]
-            rules[ROLE_NAMES[role]] = mapper_config(role).occupancy_threshold
+            rules[ROLE_NAMES[role]] = settings.occupancy_threshold
     pruning_name = ""
     if config.pruning_ablation_of is not None:
         role = config.pruning_ablation_of
         pruning_name, prune_tau = pruning_ablation(models[role])
-        ablated = load_model(dict(config.checkpoints)[role], prune_tau=prune_tau, device=config.device)
-        methods.append(ModelMethod(pruning_name, ablated, config.device, mapper_config(role)))
+        settings = mapper_config(role)
+        ablated = with_prune_tau(models[role], prune_tau)  # same weights: no second read of the file
+        methods.append(ModelMethod(pruning_name, ablated, config.device, settings))
         params[pruning_name] = models[role].num_parameters()["total"]
-        rules[pruning_name] = mapper_config(role).occupancy_threshold
+        rules[pruning_name] = settings.occupancy_threshold
     if config.carving_of is not None:
         name = ROLE_NAMES[config.carving_of] + CARVING_SUFFIX
         carving = mapper_config(config.carving_of, free_space_carving=True)
