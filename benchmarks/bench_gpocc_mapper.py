@@ -1,20 +1,27 @@
-"""Per-step cost of ``GPOcc/Explore-v0`` with the learned mapper (``mapper="gpocc"``) and its split.
+"""A 500-step frontier episode of ``GPOcc/Explore-v0`` with the learned mapper in the loop, and its split.
 
-    .venv/bin/python benchmarks/bench_gpocc_mapper.py [--steps 30] [--mode both] [--threads N]
+    .venv/bin/python benchmarks/bench_gpocc_mapper.py [--steps 500] [--scenes apartment,val:0,val:1,val:2]
+        [--threads 2] [--render-every 10] [--torch-profile 0] [--mapper-kwargs '{}']
 
-(``--scene apartment`` and ``--warmup 3`` are the defaults.)
+Per scene: ``mapper="gpocc"`` (the shipped default checkpoint and its calibrated settings), one
+128 x 128 camera, the default observation keys, ``info_metrics=True`` (IoU / mIoU every step) and
+the occupancy reward on, driven by the frontier agent (seeded), no reset inside the episode.
 
-The env runs the bundled GPOcc++ checkpoint with the observation keys ``rgb, depth, pose, map,
-coverage`` and random discrete actions (seeded), no episode resets inside the timed loop. Printed:
-the mean / median wall time of ``env.step`` and where it goes: the mapper's ``update`` (split into
-the model's streaming forward, the Gaussian-memory fusion and the frustum evidence) and the map
-observation's queries (``columns`` or ``labels`` / ``occupancy`` + ``observed``).
+Printed per scene:
+- env steps/s over the whole episode (``env.step`` wall time, everything the step does included);
+- ms/step of each part in the windows of steps 50-100 and 450-500 (the growth ratio of the step):
+  ``render`` (RGB-D of the camera), ``coverage`` (the GL trace of the ground-truth coverage),
+  ``mapper/model`` (the model's streaming forward), ``mapper/memory`` (fusion into the Gaussian
+  memory), ``mapper/field`` (the running occupancy field), ``mapper/frustum`` (observed evidence),
+  ``observation`` (the map etc.), ``scores`` (the occupancy reward's scene IoU and the IoU / mIoU /
+  scene IoU of ``info``); ``other`` is the rest of ``env.step`` (the agent's motion, coverage
+  statistics, the mapper's bookkeeping);
+- ``env.render()`` (camera | mapper map | ground truth), timed every ``--render-every`` steps, outside
+  the step figures;
+- the memory's size against its bound (bounded mode: at most ``cell_budget`` Gaussians per
+  0.08 m cell that holds a mean, each such cell being an observed voxel), the current and peak RSS.
 
-``--mode columns`` is the default env path (the mapper's ``columns(band)`` fast path, when the env
-has the hook); ``--mode 3d`` hides ``columns`` from the env so it falls back to the whole scene grid
-(``labels`` + ``observed``); ``both`` runs one then the other on the same poses. ``--threads`` sets
-``torch.set_num_threads`` (default: torch's own choice); on a machine whose cores other processes
-keep busy, multi-threaded torch ops wait for descheduled threads and one thread can be faster.
+``--torch-profile N`` also prints torch.profiler's top operators over N steps of the second window.
 Figures are wall-clock (``time.perf_counter``); a busy machine inflates them.
 """
 
@@ -22,7 +29,9 @@ from __future__ import annotations
 
 import argparse
 import functools
+import json
 import os
+import resource
 import statistics
 import time
 from collections import defaultdict
@@ -31,99 +40,225 @@ from typing import Any
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
-KEYS = ("rgb", "depth", "pose", "map", "coverage")
+PARTS = (
+    "render",
+    "coverage",
+    "mapper/model",
+    "mapper/memory",
+    "mapper/field",
+    "mapper/frustum",
+    "observation",
+    "scores",
+)
 
 
-def _timed(fn: Callable[..., Any], log: dict[str, list[float]], name: str) -> Callable[..., Any]:
-    """``fn`` wrapped so that each call's wall time is appended to ``log[name]``."""
-
-    @functools.wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        t = time.perf_counter()
-        try:
-            return fn(*args, **kwargs)
-        finally:
-            log[name].append(time.perf_counter() - t)
-
-    return wrapper
+def _rss_mb() -> float:
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) / 1024.0
+    return float("nan")
 
 
-def _instrument(mapper: Any, log: dict[str, list[float]], mode: str) -> None:
-    """Time the mapper's protocol methods and the parts of ``update`` (instance attributes only)."""
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+class StepTimer:
+    """Wraps callables so that each call's wall time adds to the current step's record."""
+
+    def __init__(self) -> None:
+        self.current: dict[str, float] = defaultdict(float)
+        self._open: set[str] = set()  # names being timed: a nested call of the same name is not added
+
+    def wrap(self, fn: Callable[..., Any], name: str) -> Callable[..., Any]:
+        @functools.wraps(fn)
+        def timed(*args: Any, **kwargs: Any) -> Any:
+            if name in self._open:
+                return fn(*args, **kwargs)
+            self._open.add(name)
+            t = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                self.current[name] += time.perf_counter() - t
+                self._open.discard(name)
+
+        return timed
+
+    def take(self) -> dict[str, float]:
+        out, self.current = dict(self.current), defaultdict(float)
+        return out
+
+
+def _instrument(env: Any, timer: StepTimer) -> None:
+    """Time the parts of a step (instance attributes only; the env's code is unchanged)."""
     import perception.mapping.gpocc_mapper as gm
 
-    for name in ("update", "labels", "occupancy", "observed", "columns"):
-        fn = getattr(mapper, name, None)
-        if callable(fn):
-            setattr(mapper, name, _timed(fn, log, name))
-    if mode == "3d":
-        mapper.columns = None  # the env's getattr(..., "columns") then finds nothing callable
-    mapper.model.stream_step = _timed(mapper.model.stream_step, log, "update/model")
-    mapper.memory.update = _timed(mapper.memory.update, log, "update/memory")
-    gm.frustum_observed_indices = _timed(gm.frustum_observed_indices, log, "update/frustum")
+    base = env.unwrapped
+    mapper = base.mapper
+    base._renderer.render = timer.wrap(base._renderer.render, "render")
+    base._coverage.update = timer.wrap(base._coverage.update, "coverage")
+    mapper.model.stream_step = timer.wrap(mapper.model.stream_step, "mapper/model")
+    mapper.memory.update = timer.wrap(mapper.memory.update, "mapper/memory")
+    mapper.field.update = timer.wrap(mapper.field.update, "mapper/field")
+    gm.frustum_observed_indices = timer.wrap(gm.frustum_observed_indices, "mapper/frustum")
+    base._observation = timer.wrap(base._observation, "observation")
+    base.metrics = timer.wrap(base.metrics, "scores")
+    base._scene_iou = timer.wrap(base._scene_iou, "scores")
 
 
-def run(mode: str, steps: int, scene: str, warmup: int) -> None:
-    """Run ``steps`` timed env steps in ``mode`` and print the figures."""
+def _window(records: list[dict[str, float]], lo: int, hi: int) -> dict[str, float]:
+    """Mean ms/step of each part (and ``step``, ``other``) over steps ``lo < s <= hi``."""
+    rows = records[lo:hi]
+    out = {name: 1e3 * statistics.mean(r.get(name, 0.0) for r in rows) for name in (*PARTS, "step")}
+    out["other"] = out["step"] - sum(out[p] for p in PARTS)  # the parts are disjoint
+    return out
+
+
+def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, mapper_kwargs: dict) -> dict:
     import gymnasium as gym
-    import numpy as np
 
     import gpocc_env  # noqa: F401  (registers the env ids)
     import perception.mapping.gpocc_mapper as gm
+    from agents.scripted import FrontierAgent
 
     frustum = gm.frustum_observed_indices
-    env = gym.make("GPOcc/Explore-v0", mapper="gpocc", observation={"keys": KEYS})
+    env = gym.make(
+        "GPOcc/Explore-v0",
+        render_mode="rgb_array",
+        mapper="gpocc",
+        mapper_kwargs=mapper_kwargs,
+        camera={"width": 128, "height": 128, "num_cameras": 1},
+        info_metrics=True,
+        reward={"occupancy": 1.0},
+        max_episode_steps=steps + 1,
+    )
     try:
-        env.reset(seed=0, options={"scene": scene})
-        mapper = env.unwrapped.mapper
-        grid = env.unwrapped._gt.grid
-        rng = np.random.default_rng(0)
-        for _ in range(warmup):
-            env.step(int(rng.integers(env.action_space.n)))
-        log: dict[str, list[float]] = defaultdict(list)
-        _instrument(mapper, log, mode)
-        per_step = []
-        for _ in range(steps):
-            action = int(rng.integers(env.action_space.n))
+        rss0 = _rss_mb()
+        obs, info = env.reset(seed=0, options={"scene": scene})
+        base = env.unwrapped
+        agent = FrontierAgent(seed=0)
+        timer = StepTimer()
+        _instrument(env, timer)
+        records: list[dict[str, float]] = []
+        renders: list[float] = []
+        sizes: dict[int, dict[str, float]] = {}
+        last_step = None
+        for step in range(1, steps + 1):
+            action = agent.act(obs, info)
+            profiling = torch_profile and steps - torch_profile < step <= steps
+            if profiling and step == steps - torch_profile + 1:
+                from torch.profiler import ProfilerActivity, profile
+
+                prof = profile(activities=[ProfilerActivity.CPU])
+                prof.__enter__()
             t = time.perf_counter()
-            env.step(action)
-            per_step.append(time.perf_counter() - t)
-        print(
-            f"\n[{mode}] scene {scene}: grid {grid.shape} ({grid.num_voxels} voxels), "
-            f"{len(mapper.memory)} memory Gaussians after {warmup + steps} steps, "
-            f"{len(env.unwrapped._frames)} camera(s) {env.unwrapped._frames[0].rgb.shape[:2]}"
-        )
-        print(
-            f"  env.step: mean {1e3 * statistics.mean(per_step):8.1f} ms, "
-            f"median {1e3 * statistics.median(per_step):8.1f} ms over {steps} steps"
-        )
-        for name in sorted(log):
-            times = log[name]
-            print(
-                f"  {name:16s} {len(times) / steps:4.1f} calls/step, {1e3 * sum(times) / steps:8.1f} ms/step "
-                f"(median call {1e3 * statistics.median(times):7.1f} ms)"
-            )
+            obs, _, terminated, truncated, info = env.step(action)
+            dt = time.perf_counter() - t
+            rec = timer.take()
+            rec["step"] = dt
+            records.append(rec)
+            if render_every and step % render_every == 0:
+                t = time.perf_counter()
+                env.render()
+                renders.append(time.perf_counter() - t)
+            if step in (100, steps) or step == steps // 2:
+                mapper = base.mapper
+                cells = int((mapper.field.mean_counts > 0).sum())
+                sizes[step] = {
+                    "gaussians": len(mapper.memory),
+                    "cells_with_a_mean": cells,
+                    "observed_voxels": int(mapper.observed().sum()),
+                    "rss_mb": round(_rss_mb(), 1),
+                }
+            last_step = step
+            if terminated or truncated:
+                break
+        if torch_profile:
+            prof.__exit__(None, None, None)
+            print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=12))
+        n = len(records)
+        total = sum(r["step"] for r in records)
+        early = _window(records, 50, min(100, n))
+        late = _window(records, max(n - 50, 0), n)
+        budget = base.mapper.config.memory.cell_budget
+        result = {
+            "scene": scene,
+            "steps": last_step,
+            "steps_per_s": n / total,
+            "mean_step_ms": 1e3 * total / n,
+            "window_50_100": early,
+            "window_last_50": late,
+            "growth_late_vs_early": late["step"] / early["step"],
+            "render_ms_median": 1e3 * statistics.median(renders) if renders else None,
+            "render_ms_max": 1e3 * max(renders) if renders else None,
+            "sizes": sizes,
+            "cell_budget": budget,
+            "rss_start_mb": round(rss0, 1),
+            "peak_rss_mb": round(_peak_rss_mb(), 1),
+            "iou": info.get("iou"),
+            "miou": info.get("miou"),
+            "explored_ratio": info.get("explored_ratio"),
+        }
+        _print(result)
+        return result
     finally:
         gm.frustum_observed_indices = frustum
         env.close()
 
 
+def _print(r: dict) -> None:
+    print(
+        f"\nscene {r['scene']}: {r['steps']} steps, {r['steps_per_s']:.2f} env steps/s "
+        f"(mean {r['mean_step_ms']:.1f} ms/step); step time at the last 50 / steps 50-100: "
+        f"{r['growth_late_vs_early']:.2f}x; explored {r['explored_ratio']:.2f}, "
+        f"IoU {100 * r['iou']:.1f} / mIoU {100 * r['miou']:.1f} on the observed voxels"
+    )
+    print(f"  {'part':16s} {'steps 50-100':>14s} {'last 50':>10s}   (ms/step)")
+    for name in (*PARTS, "other", "step"):
+        print(f"  {name:16s} {r['window_50_100'][name]:14.1f} {r['window_last_50'][name]:10.1f}")
+    if r["render_ms_median"] is not None:
+        print(f"  env.render(): median {r['render_ms_median']:.1f} ms, max {r['render_ms_max']:.1f} ms")
+    for step, s in r["sizes"].items():
+        per_cell = s["gaussians"] / max(s["cells_with_a_mean"], 1)
+        print(
+            f"  step {step}: {s['gaussians']} memory Gaussians in {s['cells_with_a_mean']} cells holding a mean "
+            f"({per_cell:.2f} per cell, bound {r['cell_budget']}); {s['observed_voxels']} observed voxels "
+            f"({s['gaussians'] / max(s['observed_voxels'], 1):.2f} per observed voxel); RSS {s['rss_mb']} MB"
+        )
+    print(f"  RSS at start {r['rss_start_mb']} MB, peak {r['peak_rss_mb']} MB")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--steps", type=int, default=30)
-    parser.add_argument("--warmup", type=int, default=3)
-    parser.add_argument("--scene", default="apartment")
-    parser.add_argument("--mode", choices=("columns", "3d", "both"), default="both")
+    parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--scenes", default="apartment,val:0,val:1,val:2")
     parser.add_argument("--threads", type=int, default=None, help="torch.set_num_threads (default: torch's)")
+    parser.add_argument("--render-every", type=int, default=10)
+    parser.add_argument("--torch-profile", type=int, default=0, help="profile the last N steps")
+    parser.add_argument("--mapper-kwargs", default="{}", help="JSON object of GPOccMapperConfig fields")
+    parser.add_argument("--json", default=None, help="also write the figures to this file")
     args = parser.parse_args()
+    try:
+        mapper_kwargs = json.loads(args.mapper_kwargs)
+    except json.JSONDecodeError as e:
+        parser.error(f"--mapper-kwargs: not a JSON object ({e})")
     import torch
 
     if args.threads is not None:
         torch.set_num_threads(args.threads)
-
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {os.cpu_count()} cpus")
-    for mode in ("columns", "3d") if args.mode == "both" else (args.mode,):
-        run(mode, args.steps, args.scene, args.warmup)
+    results = [
+        run_scene(s, args.steps, args.render_every, args.torch_profile, mapper_kwargs)
+        for s in args.scenes.split(",")
+    ]
+    if len(results) > 1:
+        rate = statistics.mean(r["steps_per_s"] for r in results)
+        print(f"\nmean over {len(results)} scenes: {rate:.2f} env steps/s")
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump(results, f, indent=2)
 
 
 if __name__ == "__main__":

@@ -11,8 +11,10 @@ prints the coverage and the mapper's IoU / mIoU against the ground truth, and wr
 - ``coverage.png``: explored floor ratio and area, and IoU, over the steps;
 - ``summary.json``: the final figures.
 
-The learned mapper costs ~0.5 s per step on a 2-core CPU (model, memory fusion, the map observation)
-and a whole-scene splat per picture, so its defaults are a shorter episode and fewer pictures.
+The learned mapper keeps its occupancy field up to date from the memory's changes, so the metrics
+and the picture of a step cost milliseconds: both are taken every step with either mapper (the GIF
+keeps every ``--gif-every``-th frame, 1 by default). The learned mapper's episode is shorter (150
+steps) because its step (the model, the memory fusion, the field) costs far more than the oracle's.
 """
 
 from __future__ import annotations
@@ -97,23 +99,14 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)"
     )
     p.add_argument(
-        "--gif-every",
-        type=int,
-        default=None,
-        help="keep every n-th frame in the GIF (0: no GIF; default 25 with gpocc, else 2)",
+        "--gif-every", type=int, default=1, help="keep every n-th frame in the GIF (0: no GIF; default 1)"
     )
     p.add_argument(
-        "--metrics-every",
-        type=int,
-        default=None,
-        help="compute IoU / mIoU every n steps (default 25 with gpocc, else 10)",
+        "--metrics-every", type=int, default=1, help="compute IoU / mIoU every n steps (default 1)"
     )
     args = p.parse_args(argv)
     learned = args.mapper.lower() == "gpocc"
     args.steps = args.steps if args.steps is not None else (150 if learned else 250)
-    # A learned mapper's picture and metrics share one whole-scene splat when they fall on the same step.
-    args.gif_every = args.gif_every if args.gif_every is not None else (25 if learned else 2)
-    args.metrics_every = args.metrics_every if args.metrics_every is not None else (25 if learned else 10)
     if args.steps <= 0 or args.gif_every < 0 or args.metrics_every <= 0:
         p.error("--steps and --metrics-every must be positive, --gif-every >= 0")
     return args
@@ -197,7 +190,7 @@ def main(argv: list[str] | None = None) -> int:
     if frames:
         import imageio.v2 as imageio
 
-        imageio.mimsave(args.out / "episode.gif", frames, duration=1000 // 10 * args.gif_every, loop=0)
+        imageio.mimsave(args.out / "episode.gif", frames, duration=100 * args.gif_every, loop=0)
         print(f", {args.out / 'episode.gif'}", end="")
     print()
     return 0

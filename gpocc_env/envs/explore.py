@@ -31,12 +31,13 @@ from gpocc_env.envs.observations import (
     relative_pose,
 )
 from gpocc_env.envs.render_composite import CompositeRenderer
-from gpocc_env.envs.rewards import RewardCalculator, binary_iou
+from gpocc_env.envs.rewards import RewardCalculator
 from gpocc_env.envs.scene_source import SceneGroundTruth, SceneSource, scene_ground_truth
 from gpocc_env.envs.topdown import z_band_slice
 from gpocc_env.mappers.factory import make_mapper
 from gpocc_env.mappers.oracle import OracleMapper
 from gpocc_env.mappers.protocol import Frame, occupancy_labels
+from gpocc_env.metrics.running import RunningConfusion
 from gpocc_env.scenes.scene import SemanticScene
 
 if TYPE_CHECKING:
@@ -176,6 +177,9 @@ class ExploreEnv(gym.Env):
         self._pose: AgentPose | None = None
         self._start: AgentPose | None = None
         self._frames: list[Frame] = []
+        # The mapper's scores, updated from the voxels that changed (gpocc_env/metrics/running.py).
+        self._scored_observed: RunningConfusion | None = None  # embodied: the voxels observed so far
+        self._scored_scene: RunningConfusion | None = None  # the whole scene grid (occupancy reward)
         self._steps = 0
         self._collisions = 0
 
@@ -217,6 +221,8 @@ class ExploreEnv(gym.Env):
         self._collisions = 0
         self._coverage.reset()
         self._trajectory.reset(self._pose.xy)
+        self._scored_observed.reset()  # type: ignore[union-attr]
+        self._scored_scene.reset()  # type: ignore[union-attr]
         if self.mapper is not None:
             self.mapper.reset(self._gt.grid)  # type: ignore[union-attr]
         self._frames = self._capture()
@@ -299,6 +305,8 @@ class ExploreEnv(gym.Env):
         cfg = self.config
         self._gt = scene_ground_truth(scene, cfg.voxel_size)
         self._nav = navigation_grid(scene, cfg.agent)
+        self._scored_observed = RunningConfusion(self._gt.labels)
+        self._scored_scene = RunningConfusion(self._gt.labels)
         self._unbind_trace()
         if self._renderer is not None:
             self._renderer.close()
@@ -389,8 +397,12 @@ class ExploreEnv(gym.Env):
     def _coverage_value(self, stats: CoverageStats) -> float:
         return stats.explored_m2 if self.config.reward.coverage_kind == "area" else stats.observed_m3
 
-    def _scene_iou(self, mask: np.ndarray | None = None) -> float:
-        return binary_iou(occupancy_labels(self.mapper), self._gt.labels, mask)  # type: ignore[arg-type, union-attr]
+    def _scene_iou(self, pred: np.ndarray | None = None) -> float:
+        """The mapper's binary IoU on the whole scene grid (``pred``: its labels, when already read)."""
+        scored = self._scored_scene
+        assert scored is not None
+        scored.update(occupancy_labels(self.mapper) if pred is None else pred)  # type: ignore[arg-type]
+        return scored.binary_iou()
 
     # --- outputs ------------------------------------------------------------------------------
     def _observation(self, stats: CoverageStats) -> dict[str, np.ndarray]:
@@ -448,9 +460,9 @@ class ExploreEnv(gym.Env):
         """The mapper's scene-level ``iou`` / ``miou`` on the observed voxels, and ``scene_iou`` on the whole grid."""
         if self.mapper is None or self._gt is None:
             raise RuntimeError("ExploreEnv.metrics: needs a mapper and a reset env")
-        from gpocc_env.metrics.occupancy import OccupancyMetrics
-
         pred = occupancy_labels(self.mapper)
-        m = OccupancyMetrics()
-        m.update(pred, self._gt.labels, self._coverage.observed_mask())  # type: ignore[union-attr]
-        return {"iou": float(m.iou()), "miou": float(m.miou()), "scene_iou": self._scene_iou()}
+        scored = self._scored_observed
+        assert scored is not None
+        scored.update(pred, self._coverage.observed_mask())  # type: ignore[union-attr]
+        m = scored.metrics
+        return {"iou": float(m.iou()), "miou": float(m.miou()), "scene_iou": self._scene_iou(pred)}

@@ -37,6 +37,10 @@ class Gaussians:
     opacities: Tensor  # [N]
     semantics: Tensor  # [N, 11] logits
 
+    def tensors(self) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
+        """``(means, scales, rotations, opacities, semantics)``, in the constructor's order."""
+        return self.means, self.scales, self.rotations, self.opacities, self.semantics
+
     # --- checks ---------------------------------------------------------------------------------
     def validate(self) -> Gaussians:
         """Check shapes, dtypes and devices agree; raise ``ValueError`` naming the field otherwise.

@@ -6,12 +6,31 @@ The model returns pruned Gaussians in the world frame; each frame's set is fused
 :class:`~perception.memory.GaussianMemory` (sec:online). ``occupancy(region)`` splats the memory on
 the region (sec:gs2occ).
 
+Per-ray budget (``anchors_per_ray``; None, the paper's setting, keeps all K): the model places its
+K anchors of a ray consecutively (sec:ray); ``anchors_per_ray = n`` merges each run of ``K / n`` of
+them into one Gaussian by moment matching (:func:`~perception.memory.fusion.merge_consecutive`)
+before the memory sees the frame. The merged Gaussian covers the stretch of the ray its parts
+covered, so the occupancy keeps its shape while the memory, the field and every later step handle
+``n / K`` as many Gaussians (the per-step cost of the learned mapper is dominated by them). Its
+occupancy threshold is calibrated with it (``benchmarks/embodied_calibration.py``).
+
 Free-space carving (``free_space_carving``, off by default; not in the paper, training-free): before
 a frame's Gaussians are fused, the memory Gaussians whose means that frame saw as free space - more
 than ``carving_margin`` in front of its predicted surfaces (:func:`~perception.mapping.frustum.
 in_free_space`) - are removed. The paper's memory only adds and fuses, so a Gaussian once placed in
 front of a surface (a depth error, a volumetric guess later seen through) stays for the whole
 episode, and the embodied protocol scores exactly that free space.
+
+Occupancy (``occupancy_field``): ``"incremental"`` (default) keeps the memory's field on the scene
+grid as running sums updated by the memory's changes (:class:`~perception.mapping.field.
+OccupancyField`, ellipsoid cut-off splat): per step only the Gaussians the memory added, fused or
+removed are splatted, and ``labels`` / ``occupancy`` / ``observed`` / ``columns`` on the scene grid
+read the running field. ``"splat"`` is the reference: every query splats the whole memory from
+scratch with the model's own (cube cut-off) splat, as in the paper's evaluation. The two differ only
+by the cut-off (pairs beyond ``m`` sigma inside the cube; each ``g < exp(-m^2 / 2)``, see
+:mod:`perception.splatting.ellipsoid`). On a region other than the scene grid (the local
+``occupancy`` observation) the cropped memory is splatted on that region, with the same cut-off as
+the mode.
 
 ``observed(region)``: a voxel is observed when some frame saw it - its centre projects into the
 image with z > 0 and lies no farther along the ray than the predicted surface + ``observed_margin``
@@ -20,24 +39,23 @@ a memory Gaussian. On a region other than the scene grid, the frustum evidence i
 scene-grid voxel containing each region voxel's centre (False outside the scene grid).
 
 ``columns(band)`` is the env's top-down fast path (``gpocc_env.envs.observations.egocentric_map``):
-the "occupied in the height band" raster comes from :class:`~perception.mapping.columns.BandColumns`
-(running field sums on the band's layers: per step only the Gaussians the memory added, fused or
-removed are splatted); the "observed in some layer" raster is the frustum evidence, OR-ed into a 2D
-raster in :meth:`update`, plus the columns holding a memory Gaussian's mean.
+``np.any(labels()[:, :, band] > 0, axis=2)`` and ``np.any(observed(), axis=2)``.
 
 Caching: the memory changes only in :meth:`update` / :meth:`reset` / :meth:`close`, which clear
 the query cache; until then a repeated ``occupancy`` / ``labels`` / ``observed`` / ``columns``
-call with the same argument returns a copy of the stored result instead of splatting again. Code
-that changes ``mapper.memory`` directly must call :meth:`invalidate`.
+call with the same argument returns a copy of the stored result instead of computing it again. Code
+that changes ``mapper.memory`` directly must call :meth:`invalidate` (and, in the incremental mode,
+:meth:`resync`).
 """
 
 from __future__ import annotations
 
 import logging
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -46,13 +64,22 @@ import torch.nn.functional as F
 from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
-from perception.mapping.columns import BandColumns
+from perception.mapping.field import OccupancyField
 from perception.mapping.frustum import frustum_observed_indices, in_free_space
 from perception.memory import GaussianMemory, MemoryConfig
+from perception.memory.fusion import merge_consecutive
 from perception.models.gpocc import GPOccModel
-from perception.splatting.fields import check_occupancy_threshold, labels_from_probabilities
+from perception.splatting.ellipsoid import ellipsoid_fields
+from perception.splatting.fields import (
+    check_occupancy_threshold,
+    compose_probabilities,
+    labels_from_probabilities,
+)
 
 logger = logging.getLogger(__name__)
+
+OccupancyFieldMode = Literal["incremental", "splat"]
+OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
 
 
 @dataclass(frozen=True)
@@ -63,9 +90,12 @@ class GPOccMapperConfig:
         alike), or None to use them as they come (each side must then suit the model: a
         multiple of 4 * fusion_pool).
     observed_margin: Metres behind the predicted surface still counted as observed.
-    columns_rebuild_every: Steps between rebuilds from scratch of the running field sums behind
-        :meth:`GPOccMapper.columns` (:class:`~perception.mapping.columns.BandColumns`); in between
-        only the Gaussians that changed are splatted.
+    anchors_per_ray: Gaussians kept per ray (each the moment merge of ``K / n`` consecutive
+        anchors; module docstring), or None for all K (the paper). Must divide K; needs the model's
+        Gaussians unpruned (``prune_tau`` 0), so that every ray has its K anchors.
+    occupancy_field: ``"incremental"`` (default): the running field of the memory's changes,
+        ellipsoid cut-off; ``"splat"``: the reference, a from-scratch cube splat per query (module
+        docstring).
     free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
     carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
@@ -78,7 +108,8 @@ class GPOccMapperConfig:
     memory: MemoryConfig = field(default_factory=MemoryConfig)
     image_size: tuple[int, int] | None = None
     observed_margin: float = 0.08
-    columns_rebuild_every: int = 64
+    anchors_per_ray: int | None = None
+    occupancy_field: OccupancyFieldMode = "incremental"
     free_space_carving: bool = False
     carving_margin: float = 0.24
     occupancy_threshold: float | None = None
@@ -100,10 +131,13 @@ class GPOccMapperConfig:
         check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
-        if not isinstance(self.columns_rebuild_every, int) or self.columns_rebuild_every < 1:
+        n = self.anchors_per_ray
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+            raise ValueError(f"GPOccMapperConfig.anchors_per_ray must be None or an int >= 1, got {n!r}")
+        if self.occupancy_field not in OCCUPANCY_FIELD_MODES:
             raise ValueError(
-                "GPOccMapperConfig.columns_rebuild_every must be an int >= 1, "
-                f"got {self.columns_rebuild_every!r}"
+                f"GPOccMapperConfig.occupancy_field must be one of {OCCUPANCY_FIELD_MODES}, "
+                f"got {self.occupancy_field!r}"
             )
 
     @classmethod
@@ -133,13 +167,12 @@ class GPOccMapper:
         self.config = config or GPOccMapperConfig()
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
-        self.memory = GaussianMemory(self.config.memory, device=self.device)
+        self._ray_group = self._check_ray_budget()
+        self.incremental = self.config.occupancy_field == "incremental"
+        self.memory = GaussianMemory(self.config.memory, device=self.device, track_changes=self.incremental)
         self._grid: VoxelGridSpec | None = None
         self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
-        self._observed_columns = np.zeros((0, 0), dtype=bool)  # [X, Y] some layer set in _observed
-        self._band_columns = BandColumns(
-            self.model.config.splat, self.config.columns_rebuild_every, self.config.occupancy_threshold
-        )
+        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
         self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
         self.steps = 0
 
@@ -180,9 +213,8 @@ class GPOccMapper:
         """Start an episode on ``scene_grid``: empty memory, empty cache, nothing observed."""
         self._grid = scene_grid
         self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
-        self._observed_columns = np.zeros(scene_grid.shape[:2], dtype=bool)
-        self._band_columns.reset()
-        self.memory.reset()
+        self.memory.reset(cell_origin=self._budget_cell_origin(scene_grid))
+        self.field.reset(scene_grid)
         self.model.reset_stream()
         self.invalidate()
         self.steps = 0
@@ -206,12 +238,16 @@ class GPOccMapper:
                     self._memory_means(), intr_objs[v], cam_to_world, range_map, self.config.carving_margin
                 )
                 self.memory.drop(torch.from_numpy(free))
-            self.memory.update(out.gaussians_world[0][v])
+            frame_gaussians = out.gaussians_world[0][v]
+            if self._ray_group > 1:
+                frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
+            self.memory.update(frame_gaussians)
             idx = frustum_observed_indices(
                 grid, intr_objs[v], cam_to_world, range_map, self.config.observed_margin
             )
             self._observed[idx] = True
-            self._observed_columns.reshape(-1)[idx // grid.shape[2]] = True  # flat (x, y, z) -> (x, y)
+        if self.incremental:
+            self.field.update(*self.memory.take_changes())
         self.steps += 1
 
     def occupancy(self, region: VoxelGridSpec | None = None) -> np.ndarray:
@@ -223,13 +259,7 @@ class GPOccMapper:
         """``[X, Y, Z]`` uint8 class ids of :meth:`occupancy` on ``region`` (default: scene grid): the
         argmax, or the ``occupancy_threshold`` rule when the config sets one."""
         grid = region or self._require_grid("labels")
-
-        def decide() -> np.ndarray:
-            probs = torch.from_numpy(self._probabilities(grid))
-            return labels_from_probabilities(probs, self.config.occupancy_threshold).to(torch.uint8).numpy()
-
-        out = self._cached(("labels", grid), decide)
-        return out.copy()
+        return self._cached(("labels", grid), lambda: self._labels_on(grid)).copy()
 
     def observed(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         """``[X, Y, Z]`` bool evidence (see the module docstring)."""
@@ -241,9 +271,7 @@ class GPOccMapper:
         """Top-down rasters on the scene grid: ``(occupied [X, Y] bool, observed [X, Y] bool)``.
 
         ``occupied`` is ``np.any(self.labels()[:, :, band] > 0, axis=2)`` and ``observed`` is
-        ``np.any(self.observed(), axis=2)`` (the first to the float32 rounding of the splat, see
-        :mod:`perception.mapping.columns`), at the cost of splatting the Gaussians that changed
-        since the last call.
+        ``np.any(self.observed(), axis=2)``.
 
         Args:
             band: z-layers of the scene grid, a ``slice`` with step 1 (clipped to the grid as NumPy
@@ -270,12 +298,46 @@ class GPOccMapper:
         self.model.reset_stream()
         self.memory.reset()
         self.invalidate()
-        self._band_columns.reset()
+        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
         self._grid = None
         self._observed = np.zeros(0, dtype=bool)
-        self._observed_columns = np.zeros((0, 0), dtype=bool)
+
+    def resync(self) -> None:
+        """Rebuild the running field from the whole memory (after changing ``self.memory`` by hand)."""
+        scene = self._require_grid("resync")
+        self.invalidate()
+        if self.incremental:
+            self.memory.take_changes()
+            self.field.reset(scene)
+            self.field.rebuild(self.memory.gaussians)
 
     # --- internals ------------------------------------------------------------------------------------
+    def _budget_cell_origin(self, grid: VoxelGridSpec) -> np.ndarray | None:
+        """The scene grid's origin when its voxels can be the memory's budget cells (same size, axis-aligned)."""
+        aligned = np.allclose(grid.rotation, np.eye(3))
+        if aligned and math.isclose(grid.voxel_size, self.config.memory.cell_size, rel_tol=1e-9):
+            return grid.origin
+        logger.info("memory budget cells stay on the world lattice (scene grid %s)", grid)
+        return None
+
+    def _check_ray_budget(self) -> int:
+        """Anchors merged into each kept one (1: all kept); checks the model can be budgeted per ray."""
+        n = self.config.anchors_per_ray
+        k = self.model.config.num_anchors
+        if n is None or n == k:
+            return 1
+        if k % n:
+            raise ValueError(
+                f"GPOccMapperConfig.anchors_per_ray={n} must divide the model's num_anchors (K = {k})"
+            )
+        if self.model.config.prune_tau > 0:
+            raise ValueError(
+                f"GPOccMapperConfig.anchors_per_ray={n} needs every anchor of a ray, but the model prunes "
+                f"Gaussians of opacity < {self.model.config.prune_tau}: load it with prune_tau 0 "
+                "(perception.evaluation.methods.with_prune_tau) or set anchors_per_ray=None"
+            )
+        return k // n
+
     def _require_grid(self, what: str) -> VoxelGridSpec:
         if self._grid is None:
             raise RuntimeError(f"GPOccMapper.{what}: call reset(scene_grid) first")
@@ -289,14 +351,30 @@ class GPOccMapper:
 
     def _probabilities(self, grid: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z, 12] float32, cached
         def splat() -> np.ndarray:
-            return self.memory.occupancy(grid, self.model.config.splat).float().cpu().numpy()
+            config = self.model.config.splat
+            if not self.incremental:
+                return self.memory.occupancy(grid, config).float().cpu().numpy()
+            if grid == self._grid:
+                return self.field.probabilities().numpy()
+            crop = self.memory.crop(grid, config)
+            return compose_probabilities(
+                ellipsoid_fields(crop, grid, config).float(), grid.shape, config.eps
+            ).numpy()
 
         return self._cached(("occupancy", grid), splat)
+
+    def _labels_on(self, grid: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z] uint8, uncached
+        if self.incremental and grid == self._grid:
+            return self.field.labels.reshape(grid.shape).copy()
+        probs = torch.from_numpy(self._probabilities(grid))
+        return labels_from_probabilities(probs, self.config.occupancy_threshold).to(torch.uint8).numpy()
 
     def _observed_on(self, grid: VoxelGridSpec, scene: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z] bool
         """The evidence of the module docstring on ``grid``, uncached."""
         if grid == scene:
             out = self._observed.reshape(scene.shape).copy()
+            if self.incremental:
+                return out | (self.field.mean_counts > 0).reshape(scene.shape)
         else:
             idx, inside = scene.world_to_index(grid.centers().reshape(-1, 3))
             flat = np.zeros(grid.num_voxels, dtype=bool)
@@ -309,15 +387,11 @@ class GPOccMapper:
     def _columns_on(
         self, scene: VoxelGridSpec, start: int, stop: int
     ) -> tuple[np.ndarray, np.ndarray]:  # -> ([X, Y] bool, [X, Y] bool)
-        """:meth:`columns` uncached: the band raster brought up to date, and the observed columns."""
-        gaussians = self.memory.gaussians
-        if stop > start:
-            occupied = self._band_columns.refresh(gaussians, scene, slice(start, stop))
-        else:  # an empty band has no voxel with a class
-            occupied = np.zeros(scene.shape[:2], dtype=bool)
-        observed = self._observed_columns.copy()
-        idx, inside = scene.world_to_index(gaussians.means.detach().cpu().numpy().astype(np.float64))
-        observed[idx[inside, 0], idx[inside, 1]] = True  # a column holding a mean holds an observed voxel
+        """:meth:`columns` uncached, from the labels and the observed evidence on the scene grid."""
+        occupied = np.any(
+            self._cached(("labels", scene), lambda: self._labels_on(scene))[:, :, start:stop] > 0, axis=2
+        )
+        observed = np.any(self._cached(("observed", scene), lambda: self._observed_on(scene, scene)), axis=2)
         return occupied, observed
 
     def _memory_means(self) -> np.ndarray:  # -> [N, 3] float64 world

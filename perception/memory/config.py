@@ -23,7 +23,8 @@ class MemoryConfig:
         mode: ``"paper"``: the paper's rule exactly (the memory grows with every frame, its stated
             limitation). ``"bounded"`` (default): the paper's rule, then a per-cell budget keeps the
             memory proportional to the observed volume.
-        cell_size: Bounded mode: edge of the budget cells, metres (the 0.08 m voxel).
+        cell_size: Bounded mode: edge of the budget cells, metres (the 0.08 m voxel; the learned
+            mapper aligns the cells to its scene grid, so the budget is per voxel).
         cell_budget: Bounded mode: at most this many Gaussians per budget cell; the weakest
             (lowest confidence x opacity) beyond it are merged into their nearest kept neighbour in
             the cell by moment matching.

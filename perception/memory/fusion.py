@@ -6,7 +6,8 @@ The paper's confidence-weighted update of a memory Gaussian ``i`` with its new n
                / (gamma p_i + (1 - gamma) sum_j p_j),      theta in {mu, Sigma, a, c}
 
 with ``p`` the top-1 semantic confidence. ``Sigma`` is averaged as a matrix (the paper's choice)
-and converted back to scales and a rotation by an eigendecomposition; ``c`` are the semantic
+and converted back to scales and a rotation by an eigendecomposition (in closed form,
+:mod:`perception.memory.eigen3`); ``c`` are the semantic
 logits (the Gaussians' semantic feature).
 
 The bounded mode's budget merge reduces several Gaussians of a cell to one by moment matching
@@ -21,14 +22,14 @@ from torch import Tensor
 
 from perception.gaussians.gaussians import Gaussians
 from perception.gaussians.quaternions import rotmat_to_quat
+from perception.memory.eigen3 import symmetric_eigh3
 
 _MIN_VARIANCE = 1e-10  # m^2: floor on eigenvalues so a degenerate average stays a valid Gaussian
 
 
 def covariances_to_scales_rotations(cov: Tensor) -> tuple[Tensor, Tensor]:  # [N, 3, 3] -> [N, 3], [N, 4]
-    """Scales (std devs) and unit quaternions with ``R diag(s^2) R^T = cov``."""
-    cov = 0.5 * (cov + cov.transpose(-1, -2))
-    evals, evecs = torch.linalg.eigh(cov)
+    """Scales (std devs) and unit quaternions with ``R diag(s^2) R^T = cov`` (closed form, eigen3.py)."""
+    evals, evecs = symmetric_eigh3(cov)
     # eigh may return a reflection; flip one axis to make it a proper rotation
     flip = torch.linalg.det(evecs) < 0
     evecs = torch.where(
@@ -100,4 +101,45 @@ def merge_by_moments(
         rotations=rotations,
         opacities=mean_of(keep.opacities, absorbed.opacities),
         semantics=mean_of(keep.semantics, absorbed.semantics),
+    )
+
+
+def merge_consecutive(g: Gaussians, group: int) -> Gaussians:
+    """Moment-matched merge of every ``group`` consecutive Gaussians into one (weights p).
+
+    The learned mapper's per-ray budget: the model emits its K anchors of a ray consecutively
+    (sec:ray), so ``group = K / n`` leaves ``n`` Gaussians per ray, each covering the stretch of the
+    ray its parts covered. The same merge as :func:`merge_by_moments` with the first Gaussian of a
+    group kept and the others absorbed, in one reshape.
+
+    Args:
+        g: ``[N]`` Gaussians, ``N`` a multiple of ``group``.
+        group: Gaussians merged into each output one (1 returns ``g``).
+
+    Returns:
+        ``[N / group]`` Gaussians.
+    """
+    if group < 1 or len(g) % group:
+        raise ValueError(f"merge_consecutive: {len(g)} Gaussians do not split into groups of {group}")
+    if group == 1:
+        return g
+    n = len(g) // group
+    w = g.confidence().view(n, group)
+    weight = w.sum(1)
+
+    def mean_of(value: Tensor) -> Tensor:  # [N, ...] -> [n, ...]
+        v = value.reshape(n, group, *value.shape[1:])
+        shape = (n, group) + (1,) * (v.dim() - 2)
+        return (w.view(shape) * v).sum(1) / weight.view((n,) + (1,) * (v.dim() - 2))
+
+    mean = mean_of(g.means)
+    d = (g.means.view(n, group, 3) - mean.unsqueeze(1)).reshape(-1, 3)
+    second = mean_of(g.covariances() + d.unsqueeze(-1) * d.unsqueeze(-2))
+    scales, rotations = covariances_to_scales_rotations(second)
+    return Gaussians(
+        means=mean,
+        scales=scales,
+        rotations=rotations,
+        opacities=mean_of(g.opacities),
+        semantics=mean_of(g.semantics),
     )

@@ -17,12 +17,18 @@ Per frame (its Gaussians already transformed to the world frame with the camera 
 The cost of an update grows with the frame's Gaussians (and the memory Gaussians near them), not
 with the memory's size: storage grows by doubling, the hashes are updated incrementally, and dead
 slots are compacted only when they outnumber the live ones (amortised).
+
+With ``track_changes=True`` the memory keeps a journal of its net changes (the store's, see
+:mod:`perception.memory.store`), read by :meth:`GaussianMemory.take_changes`: what a reader
+derived from the memory can be updated from the Gaussians that went away and those that appeared.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import torch
@@ -75,6 +81,7 @@ class GaussianMemory:
         config: MemoryConfig = DEFAULT_MEMORY_CONFIG,
         device: torch.device | str = "cpu",
         dtype: torch.dtype = torch.float32,
+        track_changes: bool = False,
     ) -> None:
         if not isinstance(config, MemoryConfig):
             raise TypeError(f"GaussianMemory expects a MemoryConfig, got {type(config).__name__}")
@@ -83,13 +90,26 @@ class GaussianMemory:
         self.dtype = dtype
         # cells of 2 epsilon: an epsilon ball touches at most 2 per axis (neighbours.py)
         self._search_cell = 2.0 * config.merge_radius
-        self._store = GaussianStore(self.device, dtype)
+        self._store = GaussianStore(self.device, dtype, track_changes=track_changes)
         self._search = CellHash(self.device)
         self._budget = CellHash(self.device) if config.mode == "bounded" else None
+        self._cell_origin = torch.zeros(3, dtype=torch.float64, device=self.device)
 
     # --- state -----------------------------------------------------------------------------------
-    def reset(self) -> None:
-        """Forget every Gaussian (a new episode)."""
+    def reset(self, cell_origin: Sequence[float] | None = None) -> None:
+        """Forget every Gaussian (a new episode).
+
+        Args:
+            cell_origin: World point the budget cells are aligned to (bounded mode), e.g. the scene
+                grid's origin, so that the cells are the grid's voxels and the budget bounds the
+                Gaussians per voxel; None: the world origin.
+        """
+        origin = [0.0, 0.0, 0.0] if cell_origin is None else [float(v) for v in cell_origin]
+        if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
+            raise ValueError(
+                f"GaussianMemory.reset: cell_origin must be 3 finite numbers, got {cell_origin!r}"
+            )
+        self._cell_origin = torch.tensor(origin, dtype=torch.float64, device=self.device)
         self._store.clear()
         self._search.clear()
         if self._budget is not None:
@@ -107,6 +127,11 @@ class GaussianMemory:
     def means(self) -> Tensor:  # -> [N, 3] world, in the order of :attr:`gaussians`
         """The memory Gaussians' means alone, a copy (cheaper than :attr:`gaussians` when only they are needed)."""
         return self._store.means(self._store.alive_indices())
+
+    def take_changes(self) -> tuple[Gaussians, Gaussians]:
+        """``(gone, appeared)``: the Gaussians' old values that changed or went away, and the current
+        values of those that changed or appeared, since the last call (needs ``track_changes=True``)."""
+        return self._store.take_changes()
 
     # --- update ------------------------------------------------------------------------------------
     def update(self, frame_gaussians: Gaussians) -> UpdateStats:
@@ -182,7 +207,9 @@ class GaussianMemory:
         """(Re)insert slots whose means are new or moved into the hashes."""
         self._search.insert(slots, search_cell_keys(means, self._search_cell))
         if self._budget is not None:
-            self._budget.insert(slots, search_cell_keys(means, self.config.cell_size))
+            self._budget.insert(
+                slots, search_cell_keys(means.double() - self._cell_origin, self.config.cell_size)
+            )
 
     def _enforce_budget(self, touched_keys: Tensor) -> int:
         """Bounded mode: merge the weakest Gaussians of over-budget cells (budget.py)."""

@@ -9,7 +9,7 @@ from gpocc_env.cli.demo import ForwardUntilBlocked, main, parse_args
 
 def test_demo_defaults_to_the_shipped_gpocc_checkpoint():
     args = parse_args([])
-    assert args.mapper == "gpocc" and args.steps == 150 and args.gif_every == 25 and args.metrics_every == 25
+    assert args.mapper == "gpocc" and args.steps == 150 and args.gif_every == 1 and args.metrics_every == 1
     assert parse_args(["--mapper", "oracle"]).steps == 250
 
 

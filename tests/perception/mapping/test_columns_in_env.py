@@ -19,7 +19,7 @@ def _env(checkpoint: str) -> gym.Env:
         scene=box_room(size=(5.0, 4.0), divider=True),
         camera={"width": 64, "height": 64},
         mapper="gpocc",
-        mapper_kwargs={"checkpoint": checkpoint, "columns_rebuild_every": 2},
+        mapper_kwargs={"checkpoint": checkpoint},
         observation={"keys": ("map",)},
     )
 

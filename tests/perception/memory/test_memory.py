@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians import Gaussians, normalize
@@ -198,3 +200,92 @@ def test_drop_removes_the_masked_gaussians_and_frees_their_neighbourhood():
     assert stats.num_inserted == 1 and stats.num_fused == 0 and len(mem) == 3
     with pytest.raises(ValueError, match="one per Gaussian"):
         mem.drop(torch.tensor([True]))
+
+
+def _rows(g: Gaussians) -> list[tuple[float, ...]]:
+    rows = torch.cat([g.means, g.scales, g.rotations, g.opacities[:, None], g.semantics], -1)
+    return sorted(tuple(r) for r in rows.tolist())
+
+
+def test_the_change_journal_replays_to_the_memory(monkeypatch):
+    """Mirror = old memory - gone + appeared, over fusions, budget merges, drops and compactions."""
+    import perception.memory.memory as memory_module
+
+    monkeypatch.setattr(memory_module, "_MIN_COMPACT", 0)  # compact as soon as dead slots outnumber live
+    mem = GaussianMemory(MemoryConfig(cell_budget=2), dtype=DT, track_changes=True)
+    mirror: list[tuple[float, ...]] = []
+    gen = torch.Generator().manual_seed(3)
+    compactions = 0
+    for step in range(8):
+        frame = lattice_frame(seed=step)
+        frame = frame[torch.randperm(len(frame), generator=gen)[: 150 + 20 * step]]
+        mem.update(frame)
+        size_before = mem._store.size
+        if step % 3 == 2:
+            mem.drop(torch.rand(len(mem), generator=gen) < 0.7)
+        compactions += mem._store.size < size_before
+        gone, appeared = mem.take_changes()
+        for row in _rows(gone):
+            mirror.remove(row)  # raises if the journal names a Gaussian that was not there
+        mirror = sorted(mirror + _rows(appeared))
+        assert mirror == _rows(mem.gaussians)
+    assert len(mem) > 0 and compactions >= 1
+    gone, appeared = mem.take_changes()
+    assert len(gone) == 0 and len(appeared) == 0  # nothing since the last call
+
+
+def test_appended_and_removed_within_one_window_is_not_a_change():
+    mem = GaussianMemory(MemoryConfig(), dtype=DT, track_changes=True)
+    mem.update(make([[0.0, 0.0, 0.0]]))
+    mem.take_changes()
+    mem.update(make([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
+    mem.drop(torch.tensor([False, True, False]))  # the Gaussian at x = 1 lives and dies in this window
+    gone, appeared = mem.take_changes()
+    assert len(gone) == 0
+    assert _rows(appeared) == _rows(make([[2.0, 0.0, 0.0]]))
+    mem.reset()
+    gone, appeared = mem.take_changes()
+    assert len(gone) == 0 and len(appeared) == 0
+    with pytest.raises(RuntimeError, match="track_changes"):
+        GaussianMemory(MemoryConfig()).take_changes()
+
+
+def test_merging_consecutive_gaussians_is_the_moment_merge_of_each_group():
+    from perception.memory.fusion import merge_by_moments, merge_consecutive
+
+    g = lattice_frame(seed=2)[torch.arange(48)]
+    merged = merge_consecutive(g, 4)
+    starts = torch.arange(0, 48, 4)
+    rest = torch.tensor([i for i in range(48) if i % 4])
+    reference = merge_by_moments(g[starts], g[rest], rest // 4)
+    assert len(merged) == 12
+    torch.testing.assert_close(merged.means, reference.means)
+    torch.testing.assert_close(merged.covariances(), reference.covariances())
+    torch.testing.assert_close(merged.opacities, reference.opacities)
+    torch.testing.assert_close(merged.semantics, reference.semantics)
+    assert merge_consecutive(g, 1) is g
+    with pytest.raises(ValueError, match="groups of 5"):
+        merge_consecutive(g, 5)
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    seed=st.integers(0, 10_000),
+    budget=st.integers(1, 4),
+    origin=st.tuples(*[st.floats(-1.0, 1.0)] * 3),
+    frames=st.integers(1, 5),
+)
+def test_the_budget_bounds_the_gaussians_of_every_cell(seed, budget, origin, frames):
+    """Property: after any updates, no budget cell (aligned to ``cell_origin``) holds more than the budget."""
+    cell = 0.08
+    mem = GaussianMemory(MemoryConfig(cell_budget=budget, cell_size=cell), dtype=DT)
+    mem.reset(cell_origin=origin)
+    gen = torch.Generator().manual_seed(seed)
+    for _ in range(frames):
+        n = int(torch.randint(1, 400, (1,), generator=gen))
+        means = torch.tensor(origin, dtype=DT) + 0.5 * torch.rand(n, 3, generator=gen, dtype=DT)
+        mem.update(make(means, scales=0.01 + 0.05 * torch.rand(n, 3, generator=gen, dtype=DT)))
+    cells = torch.floor((mem.means - torch.tensor(origin, dtype=DT)) / cell).long()
+    _, counts = torch.unique(cells, dim=0, return_counts=True)
+    assert int(counts.max()) <= budget
+    assert len(mem) <= budget * len(counts)  # the memory is bounded by the cells holding a mean

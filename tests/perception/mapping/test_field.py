@@ -1,0 +1,188 @@
+"""The learned mapper's running occupancy field against the from-scratch splat of the same memory."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from perception.splatting.ellipsoid import ellipsoid_fields
+from perception.splatting.fields import compose_probabilities, labels_from_probabilities
+from tests.perception.mapping.rig import SCENE, make_frames, make_mapper
+
+
+def _from_scratch(mapper) -> tuple[torch.Tensor, np.ndarray]:  # -> ([V, 13] float64, [X, Y, Z] uint8)
+    config = mapper.model.config.splat
+    fields = ellipsoid_fields(mapper.memory.gaussians, SCENE, config)
+    probs = compose_probabilities(fields.float(), SCENE.shape, config.eps)
+    labels = labels_from_probabilities(probs, mapper.config.occupancy_threshold).to(torch.uint8).numpy()
+    return fields, labels
+
+
+def _mean_histogram(mapper) -> np.ndarray:  # -> [V] int
+    idx, inside = SCENE.world_to_index(mapper.memory.means.double().numpy())
+    flat = np.ravel_multi_index(idx[inside].T, SCENE.shape)
+    return np.bincount(flat, minlength=SCENE.num_voxels)
+
+
+@pytest.mark.parametrize("threshold", [None, 0.6])
+def test_running_field_equals_the_splat_of_the_memory_every_step(tmp_path, threshold):
+    """Fusion, budget merges, carving and compaction all reach the field through the journal."""
+    mapper = make_mapper(
+        tmp_path,
+        mapper_kwargs={
+            "occupancy_threshold": threshold,
+            "free_space_carving": True,
+            "memory": {"cell_budget": 1, "cell_size": 0.16},
+        },
+    )
+    mapper.reset(SCENE)
+    changed_total = 0
+    for step in range(6):
+        mapper.update(make_frames(step % 3))  # steps 3-5 revisit the poses of 0-2: fusion and carving
+        fields, labels = _from_scratch(mapper)
+        torch.testing.assert_close(mapper.field.fields, fields, rtol=0.0, atol=1e-9)
+        np.testing.assert_array_equal(mapper.labels(), labels)
+        np.testing.assert_array_equal(mapper.field.mean_counts, _mean_histogram(mapper))
+        changed_total += mapper.field.last_changed.size
+    occupied = (labels > 0).sum()
+    assert 0 < occupied < SCENE.num_voxels and changed_total >= occupied
+    probs = mapper.occupancy()
+    np.testing.assert_allclose(probs.sum(-1), 1.0, atol=1e-5)
+    expected = labels_from_probabilities(torch.from_numpy(probs), threshold).numpy()
+    np.testing.assert_array_equal(mapper.labels(), expected)
+
+
+def test_per_step_work_follows_the_changes(tmp_path):
+    mapper = make_mapper(tmp_path)
+    mapper.reset(SCENE)
+    mapper.update(make_frames(0))
+    first = mapper.field.last_pairs
+    before = mapper.labels()
+    mapper.memory.take_changes()  # nothing changed since the update
+    mapper.field.update(*mapper.memory.take_changes())
+    assert first > 0 and mapper.field.last_pairs == 0 and mapper.field.last_changed.size == 0
+    np.testing.assert_array_equal(mapper.field.labels.reshape(SCENE.shape), before)
+
+
+def test_incremental_and_reference_modes_differ_only_by_the_cut_off(tmp_path):
+    fast = make_mapper(tmp_path)
+    slow = make_mapper(tmp_path, mapper_kwargs={"occupancy_field": "splat"})
+    assert fast.memory._store.track_changes and not slow.memory._store.track_changes
+    for m in (fast, slow):
+        m.reset(SCENE)
+        for step in range(3):
+            m.update(make_frames(step))
+    torch.testing.assert_close(fast.memory.gaussians.means, slow.memory.gaussians.means)
+    a, b = fast.labels(), slow.labels()
+    occupied = max((b > 0).sum(), 1)
+    assert 0 < (a != b).sum() <= 0.05 * occupied  # the cube keeps the pairs beyond m sigma too
+    free_fast, free_slow = fast.occupancy()[..., 0], slow.occupancy()[..., 0]
+    assert (free_fast >= free_slow - 1e-5).all()  # fewer pairs: never more occupied
+    np.testing.assert_array_equal(fast.observed(), slow.observed())
+
+
+@pytest.mark.parametrize("mode", ["incremental", "splat"])
+def test_columns_are_the_projection_of_the_3d_queries(tmp_path, mode):
+    mapper = make_mapper(tmp_path, mapper_kwargs={"occupancy_field": mode, "occupancy_threshold": 0.6})
+    with pytest.raises(RuntimeError, match="reset"):
+        mapper.columns(slice(0, 4))
+    mapper.reset(SCENE)
+    band = slice(3, 11)
+    for step in range(3):
+        mapper.update(make_frames(step))
+        occupied, observed = mapper.columns(band)
+        np.testing.assert_array_equal(occupied, np.any(mapper.labels()[:, :, band] > 0, axis=2))
+        np.testing.assert_array_equal(observed, np.any(mapper.observed(), axis=2))
+    assert 0 < occupied.sum() < occupied.size and 0 < observed.sum() < observed.size
+    with pytest.raises(ValueError, match="step 1"):
+        mapper.columns(slice(0, 8, 2))
+    empty, _ = mapper.columns(slice(6, 6))
+    assert not empty.any()
+    mapper.reset(SCENE)
+    occupied, observed = mapper.columns(band)
+    assert not occupied.any() and not observed.any()
+
+
+def test_queries_are_cached_until_the_memory_changes(tmp_path):
+    mapper = make_mapper(tmp_path)
+    mapper.reset(SCENE)
+    mapper.update(make_frames(0))
+    calls = {"field": 0}
+    probabilities = mapper.field.probabilities
+
+    def counting() -> torch.Tensor:
+        calls["field"] += 1
+        return probabilities()
+
+    mapper.field.probabilities = counting
+    first = mapper.labels()
+    first[:] = 99  # callers get copies: the cache is not changed through them
+    assert (mapper.labels() != 99).any()
+    mapper.occupancy()
+    mapper.occupancy()[:] = 0.0
+    assert mapper.occupancy()[..., 0].min() >= 0.0 and mapper.occupancy().sum() > 0
+    occ, obs = mapper.columns(slice(2, 8))
+    occ[:], obs[:] = True, True
+    occ2, obs2 = mapper.columns(slice(2, 8))
+    assert not occ2.all() and not obs2.all()
+    assert calls["field"] == 1
+    mapper.update(make_frames(1))
+    mapper.occupancy()
+    assert calls["field"] == 2
+
+
+def test_resync_after_changing_the_memory_by_hand(tmp_path):
+    mapper = make_mapper(tmp_path)
+    mapper.reset(SCENE)
+    mapper.update(make_frames(0))
+    mapper.memory.drop(torch.arange(len(mapper.memory)) % 2 == 0)
+    mapper.resync()
+    fields, labels = _from_scratch(mapper)
+    torch.testing.assert_close(mapper.field.fields, fields, rtol=0.0, atol=1e-9)
+    np.testing.assert_array_equal(mapper.labels(), labels)
+    mapper.update(make_frames(1))  # and the journal goes on from there
+    torch.testing.assert_close(mapper.field.fields, _from_scratch(mapper)[0], rtol=0.0, atol=1e-9)
+
+
+def test_a_local_region_is_splatted_with_the_same_cut_off(tmp_path):
+    mapper = make_mapper(tmp_path)
+    mapper.reset(SCENE)
+    mapper.update(make_frames(0))
+    region = SCENE.crop(np.array([4, 4, 2]), np.array([14, 12, 10]))
+    np.testing.assert_array_equal(mapper.labels(region), mapper.labels()[4:14, 4:12, 2:10])
+    np.testing.assert_allclose(mapper.occupancy(region), mapper.occupancy()[4:14, 4:12, 2:10], atol=1e-5)
+
+
+def test_the_per_ray_budget_merges_each_rays_anchors(tmp_path):
+    full = make_mapper(tmp_path, prune_tau=0.0)
+    budget = make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 4})
+    k = full.model.config.num_anchors
+    fed: dict[int, int] = {}
+    for m in (full, budget):
+        update = m.memory.update
+        m.memory.update = lambda g, m=m, update=update: (fed.__setitem__(id(m), len(g)), update(g))[1]
+        m.reset(SCENE)
+        m.update(make_frames(0, cameras=1))
+    rays = (32 // 4) ** 2  # a 32 px frame has 8 x 8 rays
+    assert k == 16 and fed == {id(full): rays * 16, id(budget): rays * 4}
+    torch.testing.assert_close(budget.field.fields, _from_scratch(budget)[0], rtol=0.0, atol=1e-9)
+    assert (budget.labels() > 0).any()
+    with pytest.raises(ValueError, match="divide"):
+        make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 3})
+    with pytest.raises(ValueError, match="prune_tau"):
+        make_mapper(tmp_path, prune_tau=0.01, mapper_kwargs={"anchors_per_ray": 4})
+    with pytest.raises(ValueError, match="anchors_per_ray"):
+        make_mapper(tmp_path, mapper_kwargs={"anchors_per_ray": 0})
+
+
+def test_the_mappers_memory_is_bounded_per_observed_voxel(tmp_path):
+    """The budget cells are the scene grid's voxels: at most cell_budget Gaussians per voxel holding a mean."""
+    budget = 2
+    mapper = make_mapper(tmp_path, mapper_kwargs={"memory": {"cell_budget": budget, "cell_size": 0.16}})
+    mapper.reset(SCENE)  # SCENE has 0.16 m voxels
+    for step in range(4):
+        mapper.update(make_frames(step))
+    counts = mapper.field.mean_counts
+    assert 1 <= counts.max() <= budget
+    assert len(mapper.memory) <= budget * int(mapper.observed().sum())
