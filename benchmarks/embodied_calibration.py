@@ -4,7 +4,8 @@ Streams the chosen sequences of the calibration split (the train split: val stay
 checkpoint's mapper once, replays the model's outputs for every carving margin and memory merge
 radius and scores every
 occupancy threshold on the same memory (:func:`perception.evaluation.calibration.calibrate_embodied`).
-``--prune-tau`` scores the checkpoint with another opacity-pruning threshold.
+``--prune-tau`` scores the checkpoint with another opacity-pruning threshold; ``--anchors-per-ray``
+adds the learned mapper's per-ray budget as an axis.
 Prints IoU, mIoU, precision and recall per setting and the best one by IoU, and writes the summed
 confusion matrices as JSON so that runs over disjoint sequences in parallel processes can be merged.
 
@@ -65,6 +66,11 @@ def main() -> None:
         "--merge-radii", default="none", help="memory merge radii, metres; none = the default (0.02)"
     )
     p.add_argument(
+        "--anchors-per-ray",
+        default="none",
+        help="the mapper's per-ray budgets, e.g. none,4,2 (none = all K anchors, the paper)",
+    )
+    p.add_argument(
         "--prune-tau", type=float, default=None, help="opacity-pruning threshold (default: the checkpoint's)"
     )
     p.add_argument("--threads", type=int, default=1)
@@ -87,6 +93,7 @@ def main() -> None:
         parse_values(args.thresholds),
         parse_values(args.carving_margins),
         parse_values(args.merge_radii),
+        anchors_per_ray=[None if v is None else int(v) for v in parse_values(args.anchors_per_ray)],
     )
     if args.out:
         Path(args.out).write_text(json.dumps(result.to_dict()))

@@ -37,13 +37,14 @@ from perception.splatting.fields import check_occupancy_threshold, labels_from_p
 
 @dataclass(frozen=True)
 class CalibrationSetting:
-    """One decision rule: the occupancy threshold (None = argmax), the carving margin (None = off)
-    and the memory's merge radius ``epsilon`` (None = :class:`~perception.memory.MemoryConfig`'s
-    default, the paper's 0.02 m)."""
+    """One decision rule: the occupancy threshold (None = argmax), the carving margin (None = off),
+    the memory's merge radius ``epsilon`` (None = :class:`~perception.memory.MemoryConfig`'s
+    default, the paper's 0.02 m) and the mapper's per-ray budget (None = all K anchors, the paper)."""
 
     occupancy_threshold: float | None
     carving_margin: float | None
     merge_radius: float | None = None
+    anchors_per_ray: int | None = None
 
     def mapper_config(self) -> GPOccMapperConfig:
         carving = {} if self.carving_margin is None else {"carving_margin": self.carving_margin}
@@ -52,6 +53,7 @@ class CalibrationSetting:
             memory=memory,
             free_space_carving=self.carving_margin is not None,
             occupancy_threshold=self.occupancy_threshold,
+            anchors_per_ray=self.anchors_per_ray,
             **carving,
         )
 
@@ -59,7 +61,8 @@ class CalibrationSetting:
         tau = "argmax" if self.occupancy_threshold is None else f"tau={self.occupancy_threshold}"
         carve = "no carving" if self.carving_margin is None else f"carving {self.carving_margin} m"
         radius = "" if self.merge_radius is None else f", merge radius {self.merge_radius} m"
-        return f"{tau}, {carve}{radius}"
+        budget = "" if self.anchors_per_ray is None else f", {self.anchors_per_ray} anchors per ray"
+        return f"{tau}, {carve}{radius}{budget}"
 
 
 @dataclass
@@ -89,6 +92,7 @@ class CalibrationResult:
                     "occupancy_threshold": s.occupancy_threshold,
                     "carving_margin": s.carving_margin,
                     "merge_radius": s.merge_radius,
+                    "anchors_per_ray": s.anchors_per_ray,
                     "iou": 100.0 * m.iou(),
                     "miou": 100.0 * m.miou(),
                     "precision": 100.0 * tp / max(tp + fp, 1),
@@ -109,6 +113,7 @@ class CalibrationResult:
                     "occupancy_threshold": s.occupancy_threshold,
                     "carving_margin": s.carving_margin,
                     "merge_radius": s.merge_radius,
+                    "anchors_per_ray": s.anchors_per_ray,
                     "confusion": m.confusion.tolist(),
                 }
                 for s, m in self.metrics.items()
@@ -121,9 +126,13 @@ class CalibrationResult:
         for row in d["settings"]:
             m = OccupancyMetrics()
             m.confusion = np.asarray(row["confusion"], dtype=np.int64)
-            # .get: files written before the merge radius was an axis hold the default radius
+            # .get: files written before the merge radius and the per-ray budget were axes hold
+            # their defaults
             setting = CalibrationSetting(
-                row["occupancy_threshold"], row["carving_margin"], row.get("merge_radius")
+                row["occupancy_threshold"],
+                row["carving_margin"],
+                row.get("merge_radius"),
+                row.get("anchors_per_ray"),
             )
             out.metrics[setting] = m
         return out
@@ -170,8 +179,9 @@ def calibrate_embodied(
     carving_margins: Sequence[float | None],
     merge_radii: Sequence[float | None] = (None,),
     progress: bool = True,
+    anchors_per_ray: Sequence[int | None] = (None,),
 ) -> CalibrationResult:
-    """Score every (threshold, carving margin, merge radius) under the embodied protocol on ``sequences``.
+    """Score every (threshold, carving margin, merge radius, per-ray budget) under the embodied protocol.
 
     Args:
         model: The model, in eval mode (it runs once per sequence).
@@ -181,6 +191,7 @@ def calibrate_embodied(
         carving_margins: Free-space carving margins (metres); None is carving off.
         merge_radii: Memory merge radii ``epsilon`` (metres); None is the memory's default.
         progress: A tqdm bar over the sequences.
+        anchors_per_ray: The mapper's per-ray budgets; None keeps all K anchors.
     """
     for t in thresholds:
         check_occupancy_threshold(t, "calibrate_embodied thresholds")
@@ -190,11 +201,12 @@ def calibrate_embodied(
     for r in merge_radii:
         if r is not None and not r > 0:
             raise ValueError(f"calibrate_embodied: merge radii must be None or > 0 m, got {r!r}")
-    # one mapper (one memory) per (carving, radius); the thresholds only change the decision
+    # one mapper (one memory) per (carving, radius, budget); the thresholds only change the decision
     settings = {
-        (c, r): [CalibrationSetting(t, c, r) for t in thresholds]
+        (c, r, n): [CalibrationSetting(t, c, r, n) for t in thresholds]
         for c in carving_margins
         for r in merge_radii
+        for n in anchors_per_ray
     }
     result = CalibrationResult(sequences=[int(s) for s in sequences])
     result.metrics = {s: OccupancyMetrics() for row in settings.values() for s in row}

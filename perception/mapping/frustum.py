@@ -66,20 +66,31 @@ def frustum_observed_indices(
     cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
     range_map: np.ndarray,  # [h, w] range along the ray, metres, at 1 / (W / w) of the image resolution
     margin: float,
+    skip: np.ndarray | None = None,  # [X, Y, Z] bool voxels not to test (e.g. already observed)
 ) -> np.ndarray:  # -> [M] int64 flat (C-order) indices into grid
-    """Flat indices of the voxels of ``grid`` that the frame observed (see the module docstring)."""
+    """Flat indices of the voxels of ``grid`` that the frame observed (see the module docstring).
+
+    With ``skip`` only the other voxels are tested (and returned): the evidence accumulates, so a
+    voxel observed before need not be projected again, and the float work follows what is new.
+    """
     h, w = range_map.shape
     far = float(range_map.max()) + margin
     lo, hi = _frustum_box(grid, intrinsics, cam_to_world, far)
     if np.any(hi <= lo):
         return np.zeros(0, dtype=np.int64)
-    sub = grid.crop(lo, hi)
-    dist, inside, vq, uq = _project_to_range_cells(
-        sub.centers().reshape(-1, 3), intrinsics, cam_to_world, h, w
-    )
+    if skip is None:
+        local = np.indices(tuple(hi - lo)).reshape(3, -1).T
+    else:
+        local = np.argwhere(~skip[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]])
+    idx = local + lo  # [N, 3] voxel indices of the grid
+    centres = _centres(grid, idx)
+    dist, inside, vq, uq = _project_to_range_cells(centres, intrinsics, cam_to_world, h, w)
     seen = inside & (dist <= range_map[vq, uq] + margin)
-    local = np.stack(np.unravel_index(np.nonzero(seen)[0], sub.shape), -1) + lo
-    return np.ravel_multi_index(local.T, grid.shape).astype(np.int64)
+    return np.ravel_multi_index(idx[seen].T, grid.shape).astype(np.int64)
+
+
+def _centres(grid: VoxelGridSpec, idx: np.ndarray) -> np.ndarray:  # [N, 3] int -> [N, 3] world
+    return ((idx + 0.5) * grid.voxel_size) @ grid.rotation.T + grid.origin
 
 
 def frustum_observed_reference(

@@ -242,8 +242,13 @@ class GPOccMapper:
             if self._ray_group > 1:
                 frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
             self.memory.update(frame_gaussians)
-            idx = frustum_observed_indices(
-                grid, intr_objs[v], cam_to_world, range_map, self.config.observed_margin
+            idx = frustum_observed_indices(  # the evidence only grows: test the voxels not yet observed
+                grid,
+                intr_objs[v],
+                cam_to_world,
+                range_map,
+                self.config.observed_margin,
+                skip=self._observed.reshape(grid.shape),
             )
             self._observed[idx] = True
         if self.incremental:

@@ -8,10 +8,11 @@ ellipsoid ``q <= m^2`` holds ~41 voxel centres where the cube holds 343 (measure
 model's frames). This op keeps exactly the pairs with ``q <= m^2``:
 
 1. Per Gaussian and grid axis the ellipsoid's extent ``m sigma_a`` (``sigma_a^2 = Sigma_aa`` in voxel
-   units) bounds the offsets ``|o_a| <= floor(m sigma_a + 0.5)`` around the voxel holding the mean;
-   Gaussians are grouped by the largest of the three (a cube stencil each).
-2. Per group the quadratic form of every stencil pair is one matrix product (as in the sparse
-   splat); pairs with ``q > m^2`` or outside the grid are dropped before any exponential or scatter.
+   units) bounds its box of voxels, clipped to the grid.
+2. In every column ``(x, y)`` of the box the ellipsoid is an interval of ``z``: the voxel centres
+   where the quadratic ``q(z) <= m^2`` (its two roots, clipped to the grid). The pairs are enumerated
+   from these intervals, so the work follows the kept pairs (~41 per Gaussian for the shipped
+   model's frames), not the box; each is tested exactly once more.
 3. The 13 channels ``(log(1 - alpha g), p, p c)`` of the kept pairs are added, in float64, into a
    caller's running ``[V, 13]`` field with a sign (+1 adds Gaussians, -1 removes them).
 
@@ -32,28 +33,21 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
 from perception.splatting.config import SplatConfig
 from perception.splatting.fields import NUM_FIELD_CHANNELS, TorchGrid, check_inputs, mixture_weights
-from perception.splatting.splat import Stencil, _features, _quadratic_features
+from perception.splatting.splat import _quadratic_features
 
-_CHUNK_PAIRS = 1 << 20  # box pairs (before the ellipsoid test) held at once
-
-
-_STENCILS: dict[tuple[int, tuple[int, int, int], str], Stencil] = {}
-
-
-def _cube(r: int, shape: tuple[int, int, int], device: torch.device) -> Stencil:
-    """The float64 cube stencil of radius ``r`` on a grid of ``shape`` (built once, then reused)."""
-    key = (r, shape, str(device))
-    if key not in _STENCILS:
-        if len(_STENCILS) > 64:  # many grids in one process (tests): keep the cache small
-            _STENCILS.clear()
-        offs = torch.arange(-r, r + 1, device=device)
-        _STENCILS[key] = Stencil.box(offs, offs, offs, shape, torch.float64)
-    return _STENCILS[key]
+_CHUNK = 16384  # Gaussians per pass: ~1M pairs (~100 MB of float64 pair values) at most
 
 
 def _axis_sigmas(g: Gaussians, tg: TorchGrid) -> Tensor:  # -> [N, 3] std dev along the grid axes, voxels
     Rl = tg.rotation.T @ g.rotation_matrices()  # Gaussian axes in the grid frame
     return ((Rl * (g.scales / tg.voxel_size).unsqueeze(-2)).square().sum(-1)).sqrt()
+
+
+def _segments(counts: Tensor) -> tuple[Tensor, Tensor]:  # [R] >= 0 -> ([P] row, [P] position in row)
+    """Row index and position within the row of every element of rows of ``counts`` elements."""
+    rows = torch.repeat_interleave(torch.arange(counts.numel(), device=counts.device), counts)
+    starts = torch.cumsum(counts, 0) - counts
+    return rows, torch.arange(rows.numel(), device=counts.device) - starts[rows]
 
 
 @torch.no_grad()
@@ -65,76 +59,95 @@ def accumulate_ellipsoid_fields(
     sign: float = 1.0,
     touched: Tensor | None = None,  # [V] bool; set True at every voxel a kept pair reaches
 ) -> int:
-    """Add ``sign`` times the ellipsoid-cut field sums of ``g`` into ``out``; returns the pair count."""
+    """Add ``sign`` times the ellipsoid-cut field sums of ``g`` into ``out``; returns the pair count.
+
+    The kept pairs are enumerated exactly: per Gaussian and grid column ``(x, y)`` of its box the
+    ellipsoid is an interval of ``z`` (the roots of a quadratic), clipped to the grid, so the work
+    follows the pairs kept, not the box.
+    """
     if len(g) == 0:
         return 0
     check_inputs(g, grid, config)
+    if len(g) > _CHUNK:
+        return sum(
+            accumulate_ellipsoid_fields(g[i : i + _CHUNK], grid, config, out, sign, touched)
+            for i in range(0, len(g), _CHUNK)
+        )
     shape = grid.shape
-    X, Y, Z = shape
-    # float64 throughout: a pair's value must not depend on which other Gaussians share its batch
-    # (float32 matrix products round differently by batch size), so that subtracting cancels adding
+    _, Y, Z = shape
+    dev = g.means.device
+    # float64 throughout, element-wise per pair: a pair's value must not depend on which other
+    # Gaussians share its batch, so that subtracting a Gaussian cancels adding it
     g = Gaussians(*(t.double() for t in g.tensors()))
-    tg = TorchGrid.from_spec(grid, g.device, torch.float64)
-    u, A = _quadratic_features(g, tg)
-    m = float(config.radius_sigmas)
-    # the ellipsoid's extent along each grid axis bounds its box; one cube stencil per largest extent
-    # (few groups: the q test below drops the rest of the cube, so a finer grouping buys nothing)
-    reach = torch.floor(m * _axis_sigmas(g, tg) + 0.5).long().clamp_min(0)  # [N, 3]
+    tg = TorchGrid.from_spec(grid, dev, torch.float64)
+    u, A = _quadratic_features(g, tg)  # [N, 3] grid coordinates, [N, 3, 3] precision in voxel units
+    m2 = float(config.radius_sigmas) ** 2
+    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()  # [N, 3]
     base = torch.floor(u).long()
-    dims = torch.tensor(shape, device=u.device)
-    lo, hi = base - reach, base + reach
-    touches = ((hi >= 0) & (lo < dims)).all(-1)
-    interior = ((lo >= 0) & (hi < dims)).all(-1)
-    key = reach.amax(-1) * 2 + (~interior).long()
-    kept = torch.nonzero(touches).squeeze(-1)
-    if kept.numel() == 0:
+    dims = torch.tensor(shape, device=dev)
+    lo = torch.maximum(base - reach, torch.zeros_like(base))  # [N, 3] voxel box clipped to the grid
+    hi = torch.minimum(base + reach, dims - 1)
+    keep = torch.nonzero((hi >= lo).all(-1)).squeeze(-1)
+    if keep.numel() == 0:
         return 0
-    key_sorted, perm = torch.sort(key[kept], stable=True)
-    order = kept[perm]
-    base, u, A = base[order], u[order], A[order]
-    feat_h = _features(u, A, base) * -0.5  # coefficients of -q / 2
-    w, alpha, c = mixture_weights(g[order], grid.voxel_size, config)
-    coef = torch.cat([w.unsqueeze(-1), w.unsqueeze(-1) * c], dim=-1)  # [K, 12] (W, S)
+    g, u, A, lo, hi = g[keep], u[keep], A[keep], lo[keep], hi[keep]
+    w, alpha, c = mixture_weights(g, grid.voxel_size, config)
+    coef = torch.cat([w.unsqueeze(-1), w.unsqueeze(-1) * c], dim=-1)  # [N, 12] (W, S)
     alpha = alpha if config.opacity_geometry else None
-    lin_base = (base[:, 0] * Y + base[:, 1]) * Z + base[:, 2]
-    min_exponent = -0.5 * m * m
-    num_pairs = 0
-    keys, counts = torch.unique_consecutive(key_sorted, return_counts=True)
-    start = 0
-    for k, n in zip(keys.tolist(), counts.tolist(), strict=True):
-        boundary = k % 2 == 1
-        stencil = _cube(k // 2, shape, u.device)
-        step = max(1, _CHUNK_PAIRS // stencil.size)
-        for s in range(start, start + n, step):
-            e = min(s + step, start + n)
-            exponent = torch.mm(feat_h[s:e], stencil.basis)  # [n, S] = -q / 2
-            keep = exponent >= min_exponent
-            if boundary:
-                b = base[s:e]
-                vx = ((b[:, :1] + stencil.ox) >= 0) & ((b[:, :1] + stencil.ox) < X)
-                vy = ((b[:, 1:2] + stencil.oy) >= 0) & ((b[:, 1:2] + stencil.oy) < Y)
-                vz = ((b[:, 2:] + stencil.oz) >= 0) & ((b[:, 2:] + stencil.oz) < Z)
-                keep &= (vx[:, :, None, None] & vy[:, None, :, None] & vz[:, None, None, :]).reshape(
-                    e - s, -1
-                )
-            gi, si = torch.nonzero(keep, as_tuple=True)
-            if gi.numel() == 0:
-                continue
-            kernel = exponent[gi, si].exp_()  # [P] g at each kept voxel centre
-            gi = gi + s
-            index = lin_base[gi] + stencil.lin[si]
-            vals = torch.empty(gi.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=u.device)
-            torch.mul(coef[gi], kernel.unsqueeze(-1), out=vals[:, 1:])
-            ag = kernel if alpha is None else kernel.mul_(alpha[gi])  # k is used up: in place from here
-            vals[:, 0] = ag.clamp_max_(1.0 - config.eps).neg_().log1p_()
-            if sign != 1.0:
-                vals.mul_(sign)
-            out.index_add_(0, index, vals)
-            if touched is not None:
-                touched[index] = True
-            num_pairs += int(gi.numel())
-        start += n
-    return num_pairs
+    # q(d) = d^T A d, d = voxel centre - mean (voxel units). Its shadow on the xy plane is the ellipse
+    # of the Schur complement P = A_xy - A_xz A_zx / A_zz; its shadow on x is |dx| <= m sigma_x.
+    a = A[:, 2, 2]
+    p00 = A[:, 0, 0] - A[:, 0, 2] ** 2 / a
+    p01 = A[:, 0, 1] - A[:, 0, 2] * A[:, 1, 2] / a
+    p11 = A[:, 1, 1] - A[:, 1, 2] ** 2 / a
+    eps = 1e-9  # the intervals are widened a hair; every pair is tested exactly at the end
+    # 1. rows (Gaussian, x): the x range of the box
+    gx, k = _segments(hi[:, 0] - lo[:, 0] + 1)
+    x = lo[gx, 0] + k
+    dx = x.double() + 0.5 - u[gx, 0]
+    # 2. rows (Gaussian, x, y): the y-interval of the shadow ellipse, p11 dy^2 + 2 p01 dx dy + p00 dx^2 <= m^2
+    b1, c1, a1 = p01[gx] * dx, p00[gx] * dx * dx - m2, p11[gx]
+    disc = b1 * b1 - a1 * c1
+    root = disc.clamp_min(0.0).sqrt()
+    y_lo = torch.maximum(torch.ceil((-b1 - root) / a1 + u[gx, 1] - 0.5 - eps).long(), lo[gx, 1])
+    y_hi = torch.minimum(torch.floor((-b1 + root) / a1 + u[gx, 1] - 0.5 + eps).long(), hi[gx, 1])
+    counts = torch.where(disc >= 0, (y_hi - y_lo + 1).clamp_min(0), torch.zeros_like(y_hi))
+    rx, k = _segments(counts)
+    y = y_lo[rx] + k
+    gi, dx = gx[rx], dx[rx]
+    dy = y.double() + 0.5 - u[gi, 1]
+    # 3. the z-interval in each column: a dz^2 + 2 b dz + c0 <= m^2
+    Ag = A[gi]
+    az = Ag[:, 2, 2]
+    b = Ag[:, 0, 2] * dx + Ag[:, 1, 2] * dy
+    c0 = Ag[:, 0, 0] * dx * dx + 2.0 * Ag[:, 0, 1] * dx * dy + Ag[:, 1, 1] * dy * dy
+    disc = b * b - az * (c0 - m2)
+    root = disc.clamp_min(0.0).sqrt()
+    z_lo = torch.ceil((-b - root) / az + u[gi, 2] - 0.5 - eps).long().clamp_min(0)
+    z_hi = torch.floor((-b + root) / az + u[gi, 2] - 0.5 + eps).long().clamp_max(Z - 1)
+    counts = torch.where(disc >= 0, (z_hi - z_lo + 1).clamp_min(0), torch.zeros_like(z_hi))
+    row, k = _segments(counts)
+    if row.numel() == 0:
+        return 0
+    z = z_lo[row] + k
+    gp = gi[row]
+    dz = z.double() + 0.5 - u[gp, 2]
+    q = c0[row] + dz * (az[row] * dz + 2.0 * b[row])  # element-wise: the same bits whatever the batch
+    inside = q <= m2
+    if not bool(inside.all()):
+        q, gp, z, row = q[inside], gp[inside], z[inside], row[inside]
+    kernel = torch.exp(-0.5 * q)  # [P] g at each kept voxel centre
+    index = (x[rx[row]] * Y + y[row]) * Z + z
+    vals = torch.empty(index.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=dev)
+    torch.mul(coef[gp], kernel.unsqueeze(-1), out=vals[:, 1:])
+    ag = kernel if alpha is None else kernel.mul_(alpha[gp])  # k is used up: in place from here
+    vals[:, 0] = ag.clamp_max_(1.0 - config.eps).neg_().log1p_()
+    if sign != 1.0:
+        vals.mul_(sign)
+    out.index_add_(0, index, vals)
+    if touched is not None:
+        touched[index] = True
+    return int(index.numel())
 
 
 def ellipsoid_fields(g: Gaussians, grid: VoxelGridSpec, config: SplatConfig) -> Tensor:

@@ -100,14 +100,15 @@ def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
         save_checkpoint(tmp_path / "x.pt", model, preset("gpocc_pp"))
 
 
-# file: (fusion, offsets, anchors per ray, prior, opacity pruning, embodied threshold), as README and
-# perception.md say; pruning off and each threshold calibrated on train (perception.md, eighth session)
+# file: (fusion, offsets, anchors per ray, prior, opacity pruning, embodied threshold, the mapper's
+# per-ray budget), as README and perception.md say; pruning off and each rule calibrated on train
+# (perception.md: eighth session; the per-ray budget of gpocc_pp.pt, ninth session)
 SHIPPED = {
-    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.0, 0.9995),
-    "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995),
-    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995),
-    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9),
-    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.9),
+    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.0, 0.9, 2),
+    "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995, None),
+    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995, None),
+    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9, None),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.9, None),
 }
 
 
@@ -117,5 +118,6 @@ def test_shipped_checkpoints_load_and_are_the_models_they_are_named_for(name):
     assert path.stat().st_size <= 20 * 2**20  # the limit per checkpoint
     loaded = load_checkpoint(path)
     c, tau = loaded.config, loaded.mapper_defaults["occupancy_threshold"]
-    assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau) == SHIPPED[name]
+    budget = loaded.mapper_defaults.get("anchors_per_ray")
+    assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau, budget) == SHIPPED[name]
     assert "calibration" in loaded.extra  # where the threshold came from

@@ -85,3 +85,18 @@ def test_files_from_before_the_radius_axis_still_load(swept):
     ]
     loaded = CalibrationResult.from_dict(old)
     assert set(loaded.metrics) == {s for s in result.metrics if s.merge_radius is None}
+
+
+def test_the_per_ray_budget_is_an_axis_scored_as_the_protocol_scores_it(eval_data, tiny_checkpoints):
+    data = SequenceDataset(eval_data)
+    model = load_model(tiny_checkpoints["gpocc_pp"], prune_tau=0.0)  # the budget needs every anchor
+    assert model.config.num_anchors == 2
+    result = calibrate_embodied(model, data, [0], [0.5], [None], anchors_per_ray=[None, 1], progress=False)
+    budget = CalibrationSetting(0.5, None, None, 1)
+    method = ModelMethod("m", model, mapper_config=budget.mapper_config())
+    expected = evaluate_embodied([method], data, progress=False)["m"].metrics
+    np.testing.assert_array_equal(result.metrics[budget].confusion, expected.confusion)
+    full = result.metrics[CalibrationSetting(0.5, None)].confusion
+    assert not np.array_equal(full, expected.confusion) and "1 anchors per ray" in budget.label()
+    again = CalibrationResult.from_dict(result.to_dict())
+    assert again.rows() == result.rows()

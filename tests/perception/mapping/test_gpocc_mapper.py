@@ -30,6 +30,12 @@ def test_frustum_box_version_matches_the_all_voxels_reference():
     ref = frustum_observed_reference(SCENE, intr, pose, rng, margin=0.08)
     assert ref.sum() > 50
     np.testing.assert_array_equal(fast.reshape(SCENE.shape), ref)
+    # with the voxels observed before skipped, only the new ones are returned
+    before = np.zeros(SCENE.shape, dtype=bool)
+    before[::2] = True
+    new = frustum_observed_indices(SCENE, intr, pose, rng, margin=0.08, skip=before)
+    expected = np.flatnonzero(ref & ~before)
+    np.testing.assert_array_equal(np.sort(new), expected)
 
 
 def test_mapper_streams_frames_into_the_memory(tmp_path):
