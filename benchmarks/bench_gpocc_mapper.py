@@ -97,15 +97,20 @@ def _instrument(env: Any, timer: StepTimer) -> None:
 
     base = env.unwrapped
     mapper = base.mapper
-    base._renderer.render = timer.wrap(base._renderer.render, "render")
-    base._coverage.update = timer.wrap(base._coverage.update, "coverage")
-    mapper.model.stream_step = timer.wrap(mapper.model.stream_step, "mapper/model")
-    mapper.memory.update = timer.wrap(mapper.memory.update, "mapper/memory")
-    mapper.field.update = timer.wrap(mapper.field.update, "mapper/field")
-    gm.frustum_observed_indices = timer.wrap(gm.frustum_observed_indices, "mapper/frustum")
-    base._observation = timer.wrap(base._observation, "observation")
-    base.metrics = timer.wrap(base.metrics, "scores")
-    base._scene_iou = timer.wrap(base._scene_iou, "scores")
+    targets = [
+        (base._renderer, "render", "render"),
+        (base._coverage, "update", "coverage"),
+        (mapper.model, "stream_step", "mapper/model"),
+        (mapper.memory, "update", "mapper/memory"),
+        (getattr(mapper, "field", None), "update", "mapper/field"),  # absent before the running field
+        (gm, "frustum_observed_indices", "mapper/frustum"),
+        (base, "_observation", "observation"),
+        (base, "metrics", "scores"),
+        (base, "_scene_iou", "scores"),
+    ]
+    for owner, attr, name in targets:
+        if owner is not None and callable(getattr(owner, attr, None)):
+            setattr(owner, attr, timer.wrap(getattr(owner, attr), name))
 
 
 def _window(records: list[dict[str, float]], lo: int, hi: int) -> dict[str, float]:
@@ -118,6 +123,8 @@ def _window(records: list[dict[str, float]], lo: int, hi: int) -> dict[str, floa
 
 def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, mapper_kwargs: dict) -> dict:
     import gymnasium as gym
+    import numpy as np
+    from tqdm import tqdm
 
     import gpocc_env  # noqa: F401  (registers the env ids)
     import perception.mapping.gpocc_mapper as gm
@@ -145,7 +152,8 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
         renders: list[float] = []
         sizes: dict[int, dict[str, float]] = {}
         last_step = None
-        for step in range(1, steps + 1):
+        bar = tqdm(range(1, steps + 1), desc=f"{scene}", unit="step", mininterval=2.0)
+        for step in bar:
             action = agent.act(obs, info)
             profiling = torch_profile and steps - torch_profile < step <= steps
             if profiling and step == steps - torch_profile + 1:
@@ -165,7 +173,8 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
                 renders.append(time.perf_counter() - t)
             if step in (100, steps) or step == steps // 2:
                 mapper = base.mapper
-                cells = int((mapper.field.mean_counts > 0).sum())
+                idx, inside = base.ground_truth.grid.world_to_index(mapper.memory.means.double().numpy())
+                cells = len(np.unique(np.ravel_multi_index(idx[inside].T, base.ground_truth.grid.shape)))
                 sizes[step] = {
                     "gaussians": len(mapper.memory),
                     "cells_with_a_mean": cells,
@@ -173,6 +182,7 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
                     "rss_mb": round(_rss_mb(), 1),
                 }
             last_step = step
+            bar.set_postfix(ms=f"{1e3 * dt:.0f}", gaussians=len(base.mapper.memory), refresh=False)
             if terminated or truncated:
                 break
         if torch_profile:
@@ -180,7 +190,7 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
             print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=12))
         n = len(records)
         total = sum(r["step"] for r in records)
-        early = _window(records, 50, min(100, n))
+        early = _window(records, min(50, n // 2), min(100, n))
         late = _window(records, max(n - 50, 0), n)
         budget = base.mapper.config.memory.cell_budget
         result = {
