@@ -27,6 +27,7 @@ from typing import Any
 
 import torch
 
+from gpocc_env.core.files import atomic_path
 from perception.models.config import GPOccConfig
 from perception.models.gpocc import GPOccModel
 
@@ -100,10 +101,10 @@ def save_checkpoint(
         "mapper_defaults": mapper_defaults,
     }
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    tmp.replace(path)  # atomic: a crash never leaves a half-written checkpoint behind
+    # A unique temporary file, then os.replace: a crash never leaves a half-written checkpoint, and
+    # two processes saving the same path never write into one temporary file.
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
     logger.info("saved checkpoint %s", path)
     return path
 
@@ -129,11 +130,14 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"GPOcc checkpoint {path} does not exist")
+    if path.stat().st_size == 0:
+        raise CheckpointError(f"{path} is empty (0 bytes): a truncated or unfinished write, not a checkpoint")
     try:
         payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # pickle errors, zip errors, unsafe globals: all mean "not ours"
         raise CheckpointError(
-            f"{path} is not a GPOcc checkpoint of gpocc-env (torch.load(weights_only=True) failed: {exc})"
+            describe_load_failure(path, exc)
+            + " (write checkpoints with perception.checkpoints.save_checkpoint)"
         ) from exc
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise CheckpointError(
@@ -152,14 +156,54 @@ def read_checkpoint(path: str | Path) -> dict[str, Any]:
     return payload
 
 
+def describe_load_failure(path: Path, exc: Exception, what: str = "a GPOcc checkpoint of gpocc-env") -> str:
+    """Why ``torch.load(weights_only=True)`` refused ``path``, without torch's advice to retry unsafely.
+
+    Torch's message for a refused pickle suggests ``weights_only=False``, which would run whatever
+    code the file holds: that advice is not relayed.
+
+    Args:
+        path: The file.
+        exc: What ``torch.load`` raised.
+        what: What the file should have been, for the message.
+    """
+    text = str(exc)
+    if "weights only load failed" in text.lower() or "weights_only" in text:
+        return (
+            f"{path} is not {what}, or not one to trust: it holds objects other than tensors and "
+            "plain values, which are not loaded"
+        )
+    if isinstance(exc, EOFError) or "central directory" in text or "zip archive" in text:
+        return (
+            f"{path} is truncated or damaged ({type(exc).__name__}): not a readable {what.split(' ', 1)[-1]}"
+        )
+    return f"{path} is not {what} (not a file torch.save wrote: {type(exc).__name__})"
+
+
+def check_finite_weights(state: dict[str, Any], where: str | Path) -> None:
+    """Raise :class:`CheckpointError` naming the first floating tensor of ``state`` with a NaN or inf."""
+    for name, tensor in state.items():
+        if isinstance(tensor, torch.Tensor) and tensor.is_floating_point():
+            bad = ~torch.isfinite(tensor)
+            if bool(bad.any()):
+                n = int(bad.sum())
+                raise CheckpointError(
+                    f"{where}: weight {name!r} holds {n} non-finite value(s) (NaN / inf) of "
+                    f"{tensor.numel()}: a diverged training run; use an earlier checkpoint"
+                )
+
+
 def load_checkpoint(path: str | Path, device: str | torch.device = "cpu") -> LoadedCheckpoint:
     """Build the model a checkpoint describes and load its weights (strictly: every key must match).
 
     Raises:
-        CheckpointError: see :func:`read_checkpoint`; also for a config this version cannot build or
-            weights that do not match the architecture.
+        CheckpointError: see :func:`read_checkpoint`; also for a config this version cannot build,
+            weights that do not match the architecture, or weights holding NaN / inf.
     """
     payload = read_checkpoint(path)
+    if not isinstance(payload["state_dict"], dict):
+        raise CheckpointError(f"{path}: its 'state_dict' is not a dict of tensors")
+    check_finite_weights(payload["state_dict"], path)
     try:
         config = GPOccConfig.from_dict(payload["config"])
     except (TypeError, ValueError) as exc:

@@ -13,6 +13,8 @@ from typing import Any
 
 import torch
 
+from gpocc_env.core.files import atomic_path
+
 logger = logging.getLogger(__name__)
 
 STATE_FORMAT = "gpocc-env/train-state"
@@ -51,10 +53,8 @@ def save_state(
         "data": {"next_step": int(step), "seed": int(config_dict["seed"])},
     }
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp")
-    torch.save(payload, tmp)
-    tmp.replace(path)
+    with atomic_path(path) as tmp:  # unique per process and call, replaced in one step
+        torch.save(payload, tmp)
     return path
 
 
@@ -66,11 +66,19 @@ def load_state(
     ``added_defaults``: config fields newer than some states, with their defaults; a state written before
     a field existed counts as having its default (so an older run still resumes).
     """
+    from perception.checkpoints import describe_load_failure  # checkpoints imports the model package
+
+    path = Path(path)
+    if path.is_file() and path.stat().st_size == 0:
+        raise TrainStateError(
+            f"{path} is empty (0 bytes): a truncated or unfinished write; delete it to start the run from scratch"
+        )
     try:
-        payload = torch.load(Path(path), map_location="cpu", weights_only=True)
+        payload = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as err:
         raise TrainStateError(
-            f"{path} is not a readable training state ({err}); delete it to start the run from scratch"
+            f"{describe_load_failure(path, err, 'a gpocc-env training state')}; delete it to start the run "
+            "from scratch"
         ) from err
     if not isinstance(payload, dict) or payload.get("format") != STATE_FORMAT:
         raise TrainStateError(f"{path} is not a gpocc-env training state; delete it or use another out_dir")

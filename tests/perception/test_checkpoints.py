@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import os
+import re
 from pathlib import Path
 
 import pytest
@@ -33,7 +35,7 @@ def test_round_trip_restores_config_weights_and_outputs(tmp_path):
     with torch.no_grad():
         a, b = model(*_inputs()), loaded.model(*_inputs())
     torch.testing.assert_close(a.gaussians_world[0][1].means, b.gaussians_world[0][1].means, rtol=0, atol=0)
-    assert not (tmp_path / "sub" / "model.pt.tmp").exists()
+    assert sorted(p.name for p in (tmp_path / "sub").iterdir()) == ["model.pt"]  # no temporary file left
 
 
 def test_mapper_defaults_round_trip_and_are_checked(tmp_path):
@@ -59,8 +61,9 @@ def test_a_foreign_pickle_is_refused_without_running_it(tmp_path):
 
     path = tmp_path / "evil.pt"
     torch.save({"format": CHECKPOINT_FORMAT, "obj": Evil()}, path)
-    with pytest.raises(CheckpointError, match="weights_only"):
+    with pytest.raises(CheckpointError, match=r"evil\.pt is not a GPOcc checkpoint.*not one to trust") as err:
         read_checkpoint(path)
+    assert "weights_only=False" not in str(err.value)  # torch's advice to load it unsafely is not relayed
     (tmp_path / "text.pt").write_text("not a checkpoint")
     with pytest.raises(CheckpointError, match="not a GPOcc checkpoint"):
         load_checkpoint(tmp_path / "text.pt")
@@ -119,3 +122,40 @@ def test_shipped_checkpoints_load_and_are_the_models_they_are_named_for(name):
     c, tau = loaded.config, loaded.mapper_defaults["occupancy_threshold"]
     assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau) == SHIPPED[name]
     assert "calibration" in loaded.extra  # where the threshold came from
+
+
+def test_empty_truncated_and_nan_checkpoints_are_named(tmp_path):
+    (tmp_path / "empty.pt").write_bytes(b"")
+    with pytest.raises(
+        CheckpointError, match=r"empty\.pt is empty \(0 bytes\): a truncated or unfinished write"
+    ):
+        load_checkpoint(tmp_path / "empty.pt")
+    model = GPOccModel(preset("gpocc", **SMALL))
+    data = save_checkpoint(tmp_path / "good.pt", model).read_bytes()
+    (tmp_path / "cut.pt").write_bytes(data[: len(data) // 2])
+    with pytest.raises(CheckpointError, match=r"cut\.pt is truncated or damaged"):
+        load_checkpoint(tmp_path / "cut.pt")
+    name = next(n for n, p in model.named_parameters() if p.numel() > 1)
+    with torch.no_grad():
+        dict(model.named_parameters())[name].view(-1)[0] = float("nan")
+    save_checkpoint(tmp_path / "nan.pt", model)
+    with pytest.raises(
+        CheckpointError, match=rf"nan\.pt: weight {re.escape(repr(name))} holds 1 non-finite value"
+    ):
+        load_checkpoint(tmp_path / "nan.pt")
+
+
+def test_concurrent_saves_use_their_own_temporary_files(tmp_path, monkeypatch):
+    seen = []
+    real_save = torch.save
+
+    def spy(obj, f, *args, **kwargs):
+        seen.append(Path(f).name)
+        return real_save(obj, f, *args, **kwargs)
+
+    monkeypatch.setattr(torch, "save", spy)
+    model = GPOccModel(preset("gpocc", **SMALL))
+    save_checkpoint(tmp_path / "model.pt", model)
+    save_checkpoint(tmp_path / "model.pt", model)
+    assert len(set(seen)) == 2 and all(n != "model.pt.tmp" and str(os.getpid()) in n for n in seen)
+    assert load_checkpoint(tmp_path / "model.pt").config == model.config
