@@ -24,6 +24,7 @@ import numpy as np
 
 from gpocc_env.core.camera import pose_from_yaw_pitch
 from gpocc_env.core.classes import ClassId, colorize
+from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.render import RenderConfig, SceneRenderer
 from gpocc_env.scenes.scene import SemanticScene
 from gpocc_env.voxels import SceneOccupancy, voxelize_scene
@@ -199,13 +200,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--poses", type=int, default=4, help="number of camera poses (default: 4)")
     parser.add_argument("--size", type=int, default=256, help="image width = height in pixels (default: 256)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the pose choice (default: 0)")
+    add_debug_flag(parser)
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    res = run_tour(args.scene, args.out, args.poses, args.size, args.seed)
-    print(f"scene {res.scene_name!r}: {len(res.poses)} poses, {len(res.images)} images in {res.out_dir}/")
-    print(format_volume_table(res.class_volumes))
-    return 0
+
+    def run() -> None:
+        res = run_tour(args.scene, args.out, args.poses, args.size, args.seed)
+        print(f"scene {res.scene_name!r}: {len(res.poses)} poses, {len(res.images)} images in {res.out_dir}/")
+        print(format_volume_table(res.class_volumes))
+
+    return run_cli(run, parser, args.debug)
 
 
 if __name__ == "__main__":

@@ -12,6 +12,7 @@ import argparse
 import logging
 import time
 
+from gpocc_env.core.cli import add_debug_flag, run_cli
 from perception.data.build import build_dataset
 from perception.data.config import DatasetConfig
 
@@ -34,12 +35,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--resume", action="store_true", help="keep valid shards of an earlier build, build the rest"
     )
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    add_debug_flag(p)
+    args = p.parse_args(argv)
+    args.parser = p
+    return args
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return run_cli(lambda: _build(args), args.parser, args.debug)
+
+
+def _build(args: argparse.Namespace) -> None:
     config = DatasetConfig(
         split=args.split,
         num_scenes=args.num_scenes,
@@ -61,4 +69,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

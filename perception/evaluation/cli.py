@@ -16,6 +16,7 @@ import logging
 import sys
 from pathlib import Path
 
+from gpocc_env.core.cli import add_debug_flag, run_cli
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
 from perception.evaluation.run import (
@@ -89,12 +90,23 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--device", default="cpu")
     p.add_argument("--threads", type=int, default=0)
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    add_debug_flag(p)
+    args = p.parse_args(argv)
+    args.parser = p
+    return args
 
 
-def merge_main(argv: list[str]) -> None:
+def merge_main(argv: list[str]) -> int:
     """``--merge OUT DIR1 DIR2 ...``: one report from the results.json of runs done in parallel."""
-    out, *dirs = argv
+    p = argparse.ArgumentParser(prog="python -m perception.evaluation.cli --merge")
+    p.add_argument("out", help="output folder of the merged report")
+    p.add_argument("dirs", nargs="+", help="run folders, each with a results.json")
+    add_debug_flag(p)
+    args = p.parse_args(argv)
+    return run_cli(lambda: _merge(args.out, args.dirs), p, args.debug)
+
+
+def _merge(out: str, dirs: list[str]) -> None:
     parts = [json.loads(Path(d, "results.json").read_text()) for d in dirs]
     order = [
         OracleMethod.name,
@@ -108,19 +120,22 @@ def merge_main(argv: list[str]) -> None:
     print(md.read_text())
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "--merge":
-        merge_main(argv[1:])
-        return
+        return merge_main(argv[1:])
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     pairs = []
     for spec in args.checkpoint:
         role, sep, path = spec.partition("=")
         if not sep:
-            raise SystemExit(f"--checkpoint expects ROLE=PATH, got {spec!r}")
+            args.parser.error(f"--checkpoint expects ROLE=PATH, got {spec!r}")
         pairs.append((role, path))
+    return run_cli(lambda: _evaluate(args, pairs), args.parser, args.debug)
+
+
+def _evaluate(args: argparse.Namespace, pairs: list[tuple[str, str]]) -> None:
     roles = [r for r, _ in pairs]
     pruning_ablation = (
         None
@@ -149,4 +164,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from gpocc_env.core.classes import CLASS_NAMES
+from gpocc_env.core.files import atomic_write_text
 
 SEMANTIC_CLASSES: tuple[str, ...] = tuple(CLASS_NAMES[1:])
 
@@ -97,9 +98,9 @@ def write_report(results: dict[str, Any], out_dir: str | Path) -> tuple[Path, Pa
     parts.append(profile_table("Profile, monocular (CPU)", mono, params))
     parts.append(profile_table("Profile, embodied (CPU; FPS of the streaming update)", emb, params))
     md = out / "results.md"
-    md.write_text("\n".join(parts))
+    atomic_write_text(md, "\n".join(parts))
     js = out / "results.json"
-    js.write_text(json.dumps(results, indent=1, sort_keys=True, default=float))
+    atomic_write_text(js, json.dumps(results, indent=1, sort_keys=True, default=float))
     return js, md
 
 

@@ -98,6 +98,12 @@ class EvalConfig:
     progress: bool = True
 
     def __post_init__(self) -> None:
+        # First: with a wrong --data every other setting is moot, and a role error would hide it.
+        if not Path(self.data_dir).is_dir():
+            raise FileNotFoundError(
+                f"EvalConfig.data_dir: no data set folder {self.data_dir!r} "
+                "(build one with `python -m perception.data.cli --split val ...`)"
+            )
         object.__setattr__(self, "checkpoints", tuple((str(r), str(p)) for r, p in self.checkpoints))
         roles = [r for r, _ in self.checkpoints]
         bad = [r for r in roles if r not in ROLE_NAMES]

@@ -22,6 +22,7 @@ import argparse
 import json
 import logging
 
+from gpocc_env.core.cli import add_debug_flag, json_object_arg, run_cli
 from perception.losses import LossConfig
 from perception.models import PRESETS
 from perception.training.config import TrainConfig
@@ -79,7 +80,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--no-resume", action="store_true", help="ignore an existing train_state.pt")
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    add_debug_flag(p)
+    args = p.parse_args(argv)
+    args.model = json_object_arg(p, "--model", args.model)
+    args.loss = json_object_arg(p, "--loss", args.loss)
+    args.parser = p
+    return args
+
+
+def _json(value: str | dict | None) -> dict | None:
+    """A flag's JSON object: already parsed by :func:`parse_args`, or the text of one."""
+    return json.loads(value) if isinstance(value, str) and value else (value or None)
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
@@ -87,7 +98,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         data_dir=args.data,
         out_dir=args.out,
         preset=args.preset,
-        model_overrides=json.loads(args.model) if args.model else None,
+        model_overrides=_json(args.model),
         init_checkpoint=args.init,
         prior_steps=args.prior_steps,
         prior_batch_size=args.prior_batch_size,
@@ -102,7 +113,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
         warmup_steps=args.warmup,
         weight_decay=args.weight_decay,
         grad_clip=args.grad_clip,
-        loss=LossConfig.from_dict(json.loads(args.loss)) if args.loss else LossConfig(),
+        loss=LossConfig.from_dict(_json(args.loss)) if args.loss else LossConfig(),
         seed=args.seed,
         checkpoint_every=args.checkpoint_every,
         log_every=args.log_every,
@@ -113,11 +124,16 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     )
 
 
-def main(argv: list[str] | None = None) -> None:
+def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    path = train(config_from_args(parse_args(argv)))
-    print(f"model checkpoint: {path}")
+    args = parse_args(argv)
+
+    def run() -> None:
+        path = train(config_from_args(args))
+        print(f"model checkpoint: {path}")
+
+    return run_cli(run, args.parser, args.debug)
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

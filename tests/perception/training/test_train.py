@@ -240,7 +240,7 @@ def test_cli_maps_the_prior_options_to_the_config():
 def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
     from perception.training.cli import main
 
-    main(
+    status = main(
         [
             "--data",
             str(tiny_train_data),
@@ -259,6 +259,7 @@ def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
             "--no-progress",
         ]
     )
+    assert status == 0
     ckpt = load_checkpoint(tmp_path / "model.pt")
     assert ckpt.config.num_anchors == 1 and ckpt.extra["step"] == 2
     assert any((tmp_path / "tb").iterdir())
