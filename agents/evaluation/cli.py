@@ -2,7 +2,7 @@
 
 Examples:
     python -m agents.evaluation.cli --agents random forward_turn frontier --episodes 3 --steps 500
-    python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/model.zip --mapper gpocc \\
+    python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/policy.pt --mapper gpocc \\
         --mapper-checkpoint assets/checkpoints/gpocc_pp.pt --videos 1 --output-dir outputs/eval_gpocc
 
 Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
@@ -16,6 +16,8 @@ import logging
 
 from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.sb3 import TRUST_PICKLE_HELP
+from gpocc_env.core.cli import add_debug_flag, run_cli
 
 
 def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
@@ -35,6 +37,8 @@ def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
     )
     p.add_argument("--videos", type=int, default=0, help="record the first N episodes of each agent")
     p.add_argument("--output-dir", default=output_dir)
+    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
+    add_debug_flag(p)
 
 
 def eval_config_from_args(args: argparse.Namespace) -> EvalConfig:
@@ -51,18 +55,24 @@ def eval_config_from_args(args: argparse.Namespace) -> EvalConfig:
         image_size=args.image_size,
         metric_every=args.metric_every,
         deterministic_policies=args.deterministic,
+        trust_pickle=args.trust_pickle,
         video_episodes=args.videos,
         output_dir=args.output_dir,
     )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m agents.evaluation.cli",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument(
         "--agents",
         nargs="+",
         default=["random", "forward_turn", "frontier"],
-        help="random, forward_turn, frontier, ppo:<model.zip> or <label>=<model.zip>",
+        help="random, forward_turn, frontier, ppo:<policy.pt> or <label>=<policy.pt> (an SB3 .zip needs "
+        "--trust-pickle)",
     )
     add_eval_arguments(p, output_dir="outputs/eval")
     return p
@@ -77,10 +87,13 @@ def publish_results(results: EvalResults) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    args = build_parser().parse_args(argv)
-    config = eval_config_from_args(args)
-    publish_results(run_scripted_eval(args.agents, config))
-    return 0
+    parser = build_parser()
+    args = parser.parse_args(argv)
+
+    def run() -> None:
+        publish_results(run_scripted_eval(args.agents, eval_config_from_args(args)))
+
+    return run_cli(run, parser, args.debug)
 
 
 if __name__ == "__main__":

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from agents.evaluation.runner import EvalResults
+from gpocc_env.core.files import atomic_path, atomic_write_text
 
 
 def _mean_std(values: list[float]) -> str:
@@ -119,8 +120,8 @@ def plot_curves(results: EvalResults, path: str | Path) -> Path:
     fig.suptitle(f"{c.split} split, mapper {c.mapper}, {c.episodes} episode(s) per agent")
     fig.tight_layout()
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=100, format=path.suffix.lstrip(".") or "png")
     plt.close(fig)
     return path
 
@@ -130,7 +131,7 @@ def write_outputs(results: EvalResults, output_dir: str | Path | None = None) ->
     out = Path(output_dir or results.config.output_dir or "outputs/eval")
     out.mkdir(parents=True, exist_ok=True)
     paths = {"report": out / "report.md", "plot": out / "coverage.png", "json": out / "results.json"}
-    paths["report"].write_text(markdown_report(results))
+    atomic_write_text(paths["report"], markdown_report(results))
     plot_curves(results, paths["plot"])
     results.save_json(paths["json"])
     return paths

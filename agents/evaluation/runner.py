@@ -29,6 +29,7 @@ from agents.env_factory import (
 )
 from agents.scripted.base import ScriptedAgent
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.files import atomic_write_text
 
 logger = logging.getLogger(__name__)
 
@@ -49,6 +50,8 @@ class EvalConfig(StrictConfig):
     image_size: Rendered image side, pixels (a PPO policy needs its training size).
     metric_every: Steps between IoU / mIoU samples (0: only at the end).
     deterministic_policies: Saved SB3 policies take their most likely action (else they sample).
+    trust_pickle: Allow saved policies given as SB3 ``.zip`` files, whose pickled data runs code
+        when loaded (weights-only ``policy.pt`` files need no trust).
     video_episodes: Record a video of this many first episodes per agent.
     output_dir: Where :func:`write_outputs` puts the table, plot, JSON and videos.
     """
@@ -64,6 +67,7 @@ class EvalConfig(StrictConfig):
     image_size: int = 64
     metric_every: int = 50
     deterministic_policies: bool = False
+    trust_pickle: bool = False
     video_episodes: int = 0
     output_dir: str | None = None
 
@@ -143,7 +147,7 @@ class EvalResults:
         }
 
     def save_json(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json()))
+        atomic_write_text(path, json.dumps(self.to_json()))
 
 
 def _run_episode(
@@ -207,7 +211,7 @@ def run_scripted_eval(
     from tqdm.auto import tqdm
 
     cfg = config or EvalConfig()
-    factories = resolve_agents(agents, cfg.deterministic_policies)
+    factories = resolve_agents(agents, cfg.deterministic_policies, cfg.trust_pickle)
     pool_spec = ScenePoolSpec(split=cfg.split, count=cfg.scenes, first=cfg.first_scene)
     env = make_env(cfg.env_spec(), pool_spec, render_mode="rgb_array" if cfg.video_episodes else None)
     pool = env  # the outermost wrapper: it hands out the pool's scene objects
@@ -235,9 +239,15 @@ def run_scripted_eval(
 
 
 def resolve_agents(
-    agents: Mapping[str, AgentFactory] | Sequence[str], deterministic_policies: bool = False
+    agents: Mapping[str, AgentFactory] | Sequence[str],
+    deterministic_policies: bool = False,
+    trust_pickle: bool = False,
 ) -> dict[str, AgentFactory]:
-    """Names -> factories: scripted names via the registry, ``ppo:<path>`` (or ``<label>=<path.zip>``) as saved policies."""
+    """Names -> factories: scripted names via the registry, ``ppo:<path>`` (or ``<label>=<path>``) as saved policies.
+
+    A policy path is a weights-only ``policy.pt``, or an SB3 ``.zip`` with ``trust_pickle``; an
+    untrusted zip is refused here, before any episode runs.
+    """
     if isinstance(agents, Mapping):
         return dict(agents)
     from agents.scripted.registry import make_agent
@@ -248,8 +258,14 @@ def resolve_agents(
         if path is not None:
             from agents.sb3.policy_agent import PolicyAgent
 
-            det = deterministic_policies
-            out[label] = lambda seed, p=path, n=label, d=det: PolicyAgent.load(p, deterministic=d, name=n)
+            if Path(path).suffix.lower() == ".zip" and not trust_pickle:
+                from agents.sb3.policy_io import untrusted_zip_error
+
+                raise untrusted_zip_error(Path(path))
+            det, trust = deterministic_policies, trust_pickle
+            out[label] = lambda seed, p=path, n=label, d=det, t=trust: PolicyAgent.load(
+                p, deterministic=d, name=n, trust_pickle=t
+            )
         else:
             make_agent(spec)  # fail early on an unknown name
             out[spec] = lambda seed, n=spec: make_agent(n, seed=seed)
@@ -259,13 +275,14 @@ def resolve_agents(
 
 
 def _policy_spec(spec: str) -> tuple[str, str | None]:
-    """``"ppo:runs/x/model.zip"`` -> ``("ppo", path)``; ``"mine=runs/x/model.zip"`` -> ``("mine", path)``."""
-    if "=" in spec and spec.endswith(".zip"):
+    """``"ppo:runs/x/policy.pt"`` -> ``("ppo", path)``; ``"mine=runs/x/policy.pt"`` -> ``("mine", path)``."""
+    saved = spec.endswith((".pt", ".zip"))
+    if "=" in spec and saved:
         label, path = spec.split("=", 1)
         return label, path
     if ":" in spec:
         algo, path = spec.split(":", 1)
         return algo, path
-    if spec.endswith(".zip"):
+    if saved:
         return Path(spec).stem, spec
     return spec, None

@@ -29,6 +29,7 @@ from typing import Any, Literal
 from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.sb3.features import FeaturesConfig
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.files import atomic_write_text
 
 PPO_DEFAULTS: dict[str, Any] = {
     "n_steps": 256,
@@ -63,7 +64,10 @@ class TrainConfig(StrictConfig):
         vec_env: ``"subproc"`` (``SubprocVecEnv``) or ``"dummy"`` (in-process; always for one worker).
         seed: Seeds the algorithm, the envs and the scene draws.
         output_dir: Run folder: ``model.zip``, ``checkpoints/``, ``best/``, ``tb/``, ``monitor/``, the config.
-        resume: A saved model (``.zip``) to continue from (its timestep counter continues).
+        resume: A saved policy to continue from (its timestep counter continues): a weights-only
+            ``policy.pt`` (:mod:`agents.sb3.policy_io`; the optimizer state continues, the
+            hyper-parameters are this config's), or an SB3 ``.zip`` with ``trust_pickle``.
+        trust_pickle: Allow ``resume`` to be an SB3 ``.zip``, whose pickled data runs code when loaded.
         eval_freq: Env steps between evaluations (0: no evaluation).
         eval_episodes: Episodes per evaluation.
         eval_episode_steps: Episode length of the evaluation env.
@@ -88,6 +92,7 @@ class TrainConfig(StrictConfig):
     seed: int = 0
     output_dir: str = "runs/ppo"
     resume: str | None = None
+    trust_pickle: bool = False
     eval_freq: int = 10_000
     eval_episodes: int = 2
     eval_episode_steps: int = 250
@@ -124,8 +129,14 @@ class TrainConfig(StrictConfig):
             raise TypeError(
                 f"TrainConfig.algo_kwargs must be a mapping or None, got {type(self.algo_kwargs)}"
             )
+        if not isinstance(self.trust_pickle, bool):
+            raise ValueError(f"TrainConfig.trust_pickle must be a bool, got {self.trust_pickle!r}")
         if self.resume is not None and not Path(self.resume).is_file():
-            raise FileNotFoundError(f"TrainConfig.resume: no saved model at {self.resume!r}")
+            raise FileNotFoundError(f"TrainConfig.resume: no saved policy at {self.resume!r}")
+        if self.resume is not None and Path(self.resume).suffix.lower() == ".zip" and not self.trust_pickle:
+            from agents.sb3.policy_io import untrusted_zip_error
+
+            raise untrusted_zip_error(Path(self.resume))
 
     def hyperparameters(self) -> dict[str, Any]:
         """The algorithm's keyword arguments: its defaults here, then ``algo_kwargs``."""
@@ -136,7 +147,7 @@ class TrainConfig(StrictConfig):
     def save_json(self, path: str | Path) -> None:
         data = self.to_dict()
         data["algo_kwargs"] = dict(self.algo_kwargs or {})
-        Path(path).write_text(json.dumps(data, indent=2, default=list))
+        atomic_write_text(path, json.dumps(data, indent=2, default=list))
 
     @classmethod
     def load_json(cls, path: str | Path) -> TrainConfig:
@@ -144,4 +155,5 @@ class TrainConfig(StrictConfig):
         data = json.loads(Path(path).read_text())
         data["env"]["observation_keys"] = tuple(data["env"]["observation_keys"])
         data["resume"] = None  # the resumed-from file need not exist any more
+        data["trust_pickle"] = False  # trust is given per call, not inherited from a config file
         return cls.from_dict(data)

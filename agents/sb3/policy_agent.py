@@ -16,7 +16,8 @@ class PolicyAgent(ScriptedAgent):
     """Acts with ``model.predict`` on the keys the policy was trained on (``rgb`` made channel-first).
 
     Args:
-        model: A loaded SB3 model (``PPO.load(...)``).
+        model: A loaded SB3 policy (:func:`agents.sb3.policy_io.load_policy`) or model (``PPO.load(...)``):
+            anything with ``observation_space`` and ``predict``.
         deterministic: Take the most likely action (else sample).
         name: Label of the agent in reports.
         train_config: The run's config, when known (its env spec says what the policy expects).
@@ -37,20 +38,38 @@ class PolicyAgent(ScriptedAgent):
         self.space = model.observation_space.spaces
 
     @classmethod
-    def load(cls, path: str | Path, deterministic: bool = True, name: str = "ppo") -> PolicyAgent:
-        """Load ``path`` (a ``.zip``); its run's ``train_config.json`` is read from the same or the parent folder."""
+    def load(
+        cls, path: str | Path, deterministic: bool = True, name: str = "ppo", trust_pickle: bool = False
+    ) -> PolicyAgent:
+        """Load the policy at ``path``; its run's ``train_config.json`` is read from the same or the parent folder.
+
+        Args:
+            path: A weights-only ``policy.pt`` (with its ``policy.json``; :mod:`agents.sb3.policy_io`),
+                or an SB3 ``.zip``, which loads only with ``trust_pickle`` (its pickles can run code).
+            deterministic: Take the most likely action (else sample).
+            name: Label of the agent in reports.
+            trust_pickle: Allow an SB3 ``.zip``.
+
+        Raises:
+            FileNotFoundError: No file at ``path``.
+            PolicyFileError: An SB3 zip without ``trust_pickle``, or not a policy file of this package.
+        """
+        from agents.sb3.policy_io import load_policy, load_sb3_zip
         from agents.sb3.train import algorithm_class
 
         path = Path(path)
         if not path.is_file():
-            raise FileNotFoundError(f"PolicyAgent.load: no saved model at {path}")
+            raise FileNotFoundError(f"PolicyAgent.load: no saved policy at {path}")
         config = None
         for folder in (path.parent, path.parent.parent):
             if (folder / CONFIG_FILE).is_file():
                 config = TrainConfig.load_json(folder / CONFIG_FILE)
                 break
-        algo = config.algo if config is not None else "PPO"
-        model = algorithm_class(algo).load(str(path), device="cpu")
+        if path.suffix.lower() == ".zip":
+            algo = config.algo if config is not None else "PPO"
+            model = load_sb3_zip(algorithm_class(algo), path, trust_pickle, device="cpu")
+        else:
+            model, _ = load_policy(path)
         return cls(model, deterministic, name, config)
 
     def _policy_obs(self, observation: Observation) -> dict[str, np.ndarray]:

@@ -1,15 +1,20 @@
 """Train an SB3 policy on ``GPOcc/Explore-v0``: ``MultiInputPolicy`` + :class:`ExploreFeaturesExtractor`.
 
 A run folder holds ``train_config.json`` (the full :class:`TrainConfig`, so that evaluation rebuilds
-the same env), ``model.zip`` (final policy), ``checkpoints/`` (every ``checkpoint_freq`` steps),
-``best/best_model.zip`` (best evaluation on the held-out scenes), ``tb/`` (TensorBoard),
-``monitor/`` (episode returns) and ``summary.json`` (steps, wall time, env steps per second).
+the same env), ``policy.pt`` + ``policy.json`` (final policy, weights only: what evaluation and
+``--resume`` load without trusting a pickle; :mod:`agents.sb3.policy_io`), ``model.zip`` (the same
+as SB3 saves it, for SB3's own tools), ``checkpoints/`` (every ``checkpoint_freq`` steps, both
+forms), ``best/`` (best evaluation on the held-out scenes: ``best_model.zip``, ``policy.pt``),
+``tb/`` (TensorBoard), ``monitor/`` (episode returns) and ``summary.json`` (steps, wall time, env
+steps per second). Every file is written atomically (:mod:`gpocc_env.core.files`). A run that fails
+before it saved any policy removes the ``train_config.json`` and ``monitor/`` it created.
 """
 
 from __future__ import annotations
 
 import json
 import logging
+import shutil
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,6 +23,8 @@ from typing import Any
 from agents.env_factory import make_vec_env
 from agents.sb3.config import CONFIG_FILE, TrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
+from agents.sb3.policy_io import POLICY_FILE, load_policy_into, load_sb3_zip, save_policy
+from gpocc_env.core.files import atomic_path, atomic_write_text
 
 logger = logging.getLogger(__name__)
 
@@ -35,6 +42,7 @@ class TrainResult:
     """
 
     model_path: Path
+    policy_path: Path
     timesteps: int
     trained_steps: int
     seconds: float
@@ -80,10 +88,52 @@ def _time_limit_callback(seconds: float) -> Any:
     return StopOnTimeLimit()
 
 
+def save_model(model: Any, path: Path) -> Path:
+    """``model.save`` to ``path`` (a ``.zip``) atomically, and its weights-only policy beside it.
+
+    The policy goes to ``policy.pt`` for ``model.zip`` / ``best_model.zip`` and to ``<stem>.pt``
+    for any other name (``model_64_steps.pt``).
+    """
+    with atomic_path(path) as tmp:
+        model.save(str(tmp))
+    stem = path.stem
+    save_policy(model, path.with_name(POLICY_FILE if stem in ("model", "best_model") else f"{stem}.pt"))
+    return path
+
+
+def _policy_callbacks() -> tuple[type, type]:
+    from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback
+
+    class Checkpoint(CheckpointCallback):
+        """SB3's checkpoints, written atomically, each with its weights-only policy."""
+
+        def _on_step(self) -> bool:
+            if self.n_calls % self.save_freq == 0:
+                save_model(self.model, Path(self._checkpoint_path(extension="zip")))
+                if self.verbose >= 2:
+                    logger.info("saved checkpoint at %d steps", self.num_timesteps)
+            return True
+
+    class SaveBestPolicy(BaseCallback):
+        """Called by ``EvalCallback`` on a new best: the weights-only policy beside ``best_model.zip``."""
+
+        def __init__(self, folder: Path) -> None:
+            super().__init__()
+            self.folder = folder
+
+        def _on_step(self) -> bool:
+            save_policy(self.model, self.folder / POLICY_FILE)
+            return True
+
+    return Checkpoint, SaveBestPolicy
+
+
 def _callbacks(config: TrainConfig, out: Path) -> list[Any]:
     from dataclasses import replace
 
-    from stable_baselines3.common.callbacks import CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    Checkpoint, SaveBestPolicy = _policy_callbacks()
 
     callbacks: list[Any] = []
     if config.time_limit_s is not None:
@@ -91,7 +141,7 @@ def _callbacks(config: TrainConfig, out: Path) -> list[Any]:
     per_call = max(config.n_envs, 1)  # callbacks count vector steps, the config counts env steps
     if config.checkpoint_freq:
         callbacks.append(
-            CheckpointCallback(
+            Checkpoint(
                 save_freq=max(config.checkpoint_freq // per_call, 1),
                 save_path=str(out / "checkpoints"),
                 name_prefix="model",
@@ -108,6 +158,7 @@ def _callbacks(config: TrainConfig, out: Path) -> list[Any]:
                 best_model_save_path=str(out / "best"),
                 log_path=str(out / "eval"),
                 deterministic=True,
+                callback_on_new_best=SaveBestPolicy(out / "best"),
             )
         )
     return callbacks
@@ -133,18 +184,44 @@ def train_policy(config: TrainConfig, callbacks: list[Any] | None = None) -> Tra
 
 def _train(config: TrainConfig, extra_callbacks: list[Any]) -> TrainResult:
     out = Path(config.output_dir)
+    algo = algorithm_class(config.algo)  # an unknown name fails before anything is written
+    created = [p for p in (out, out / CONFIG_FILE, out / "monitor") if not p.exists()]
     out.mkdir(parents=True, exist_ok=True)
+    try:
+        return _train_in(config, algo, out, extra_callbacks)
+    except BaseException:
+        _remove_unsaved_run(out, created)
+        raise
+
+
+def _remove_unsaved_run(out: Path, created: list[Path]) -> None:
+    """After a failure: remove what this call created, unless a policy was saved (a checkpoint needs its config)."""
+    saved = [p for p in out.rglob("*.pt") if p.is_file()]
+    if saved:
+        logger.warning("training failed; keeping %s: it holds %d saved policies", out, len(saved))
+        return
+    for path in reversed(created):  # the files before their folder
+        if path.is_dir() and path != out:
+            shutil.rmtree(path, ignore_errors=True)
+        elif path.is_file():
+            path.unlink(missing_ok=True)
+    if out in created and out.is_dir() and not any(out.iterdir()):
+        out.rmdir()
+
+
+def _train_in(config: TrainConfig, algo: type, out: Path, extra_callbacks: list[Any]) -> TrainResult:
     config.save_json(out / CONFIG_FILE)
     (out / "monitor").mkdir(exist_ok=True)
-    algo = algorithm_class(config.algo)
     venv = make_vec_env(
         config.env, config.train_scenes, config.n_envs, config.seed, config.vec_env, str(out / "monitor")
     )
     tb = str(out / "tb") if config.tensorboard else None
     try:
-        if config.resume is not None:
+        if config.resume is not None and Path(config.resume).suffix.lower() == ".zip":
             logger.info("resuming from %s", config.resume)
-            model = algo.load(config.resume, env=venv, device=config.device, tensorboard_log=tb)
+            model = load_sb3_zip(
+                algo, config.resume, config.trust_pickle, env=venv, device=config.device, tensorboard_log=tb
+            )
         else:
             model = algo(
                 "MultiInputPolicy",
@@ -156,6 +233,9 @@ def _train(config: TrainConfig, extra_callbacks: list[Any]) -> TrainResult:
                 verbose=0,
                 **config.hyperparameters(),
             )
+            if config.resume is not None:
+                logger.info("resuming from %s", config.resume)
+                load_policy_into(model, config.resume)
         start_steps = int(model.num_timesteps)
         t0 = time.perf_counter()
         model.learn(
@@ -166,12 +246,13 @@ def _train(config: TrainConfig, extra_callbacks: list[Any]) -> TrainResult:
             progress_bar=config.progress_bar,
         )
         seconds = time.perf_counter() - t0
-        path = out / "model.zip"
-        model.save(str(path))
+        path = save_model(model, out / "model.zip")
     finally:
         venv.close()
     trained = int(model.num_timesteps) - start_steps
-    result = TrainResult(path, int(model.num_timesteps), trained, seconds, trained / max(seconds, 1e-9))
+    result = TrainResult(
+        path, out / POLICY_FILE, int(model.num_timesteps), trained, seconds, trained / max(seconds, 1e-9)
+    )
     summary = {
         "algo": config.algo,
         "timesteps": result.timesteps,
@@ -180,7 +261,7 @@ def _train(config: TrainConfig, extra_callbacks: list[Any]) -> TrainResult:
         "steps_per_s": result.steps_per_s,
         "n_envs": config.n_envs,
     }
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
     logger.info(
         "trained %d steps in %.0f s (%.1f env steps/s) -> %s", trained, seconds, result.steps_per_s, path
     )

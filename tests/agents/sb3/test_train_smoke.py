@@ -11,6 +11,7 @@ from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.evaluation import EvalConfig, run_scripted_eval
 from agents.sb3.config import TrainConfig
 from agents.sb3.policy_agent import PolicyAgent
+from agents.sb3.policy_io import load_policy
 from agents.sb3.train import algorithm_class, train_policy
 
 
@@ -36,24 +37,33 @@ def test_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path):
     config = _config(tmp_path)
     result = train_policy(config)
     run = tmp_path / "run"
-    assert result.model_path.is_file() and result.timesteps == 128
+    assert result.model_path.is_file() and result.policy_path == run / "policy.pt" and result.timesteps == 128
+    assert (run / "policy.json").is_file()
     assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "model_128_steps.json",
+        "model_128_steps.pt",
         "model_128_steps.zip",
+        "model_64_steps.json",
+        "model_64_steps.pt",
         "model_64_steps.zip",
     ]
-    assert (run / "best" / "best_model.zip").is_file()
+    assert (run / "best" / "best_model.zip").is_file() and (run / "best" / "policy.pt").is_file()
+    assert not [p for p in run.rglob("*.tmp*")]  # every file was written through a temporary one
     assert any((run / "tb").rglob("events.out.tfevents*"))
     assert json.loads((run / "summary.json").read_text())["trained_steps"] == 128
     assert TrainConfig.load_json(run / "train_config.json").env == config.env
 
-    first = algorithm_class("PPO").load(str(result.model_path))
+    first = algorithm_class("PPO").load(str(result.model_path))  # our own file: trusted
     before = [p.detach().clone() for p in first.policy.parameters()]
-    resumed = train_policy(config.replace(resume=str(result.model_path), total_timesteps=64, eval_freq=0))
+    weights, _ = load_policy(result.policy_path)  # the weights-only copy holds the same policy
+    for a, b in zip(weights.parameters(), before, strict=True):
+        np.testing.assert_array_equal(a.detach().numpy(), b.numpy())
+    resumed = train_policy(config.replace(resume=str(result.policy_path), total_timesteps=64, eval_freq=0))
     assert resumed.timesteps == 192
-    after = algorithm_class("PPO").load(str(resumed.model_path)).policy.parameters()
+    after = load_policy(resumed.policy_path)[0].parameters()
     assert any(not np.allclose(a.detach().numpy(), b.numpy()) for a, b in zip(after, before, strict=True))
 
-    agent = PolicyAgent.load(resumed.model_path)
+    agent = PolicyAgent.load(resumed.policy_path)
     assert agent.train_config is not None and agent.train_config.env.image_size == 32
     results = run_scripted_eval(
         {"ppo": lambda seed: agent},
@@ -79,3 +89,15 @@ def test_unknown_algorithm_and_bad_config_are_errors(tmp_path):
         TrainConfig.from_dict({"n_env": 2})
     with pytest.raises(FileNotFoundError, match="resume"):
         TrainConfig(resume=str(tmp_path / "missing.zip"))
+
+
+def test_a_failed_run_removes_the_files_it_created(tmp_path):
+    config = _config(tmp_path, algo_kwargs={"n_stepz": 64}, eval_freq=0, checkpoint_freq=0)
+    with pytest.raises(TypeError, match="n_stepz"):
+        train_policy(config)  # fails after the config and the monitor folder were written
+    assert not (tmp_path / "run").exists()
+    (tmp_path / "run").mkdir()
+    (tmp_path / "run" / "notes.txt").write_text("mine")
+    with pytest.raises(TypeError, match="n_stepz"):
+        train_policy(config)
+    assert [p.name for p in (tmp_path / "run").iterdir()] == ["notes.txt"]  # what was there stays
