@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from gpocc_env.core.files import atomic_write_bytes, atomic_write_text
 from gpocc_env.scenes.errors import SceneLoadError
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
 
@@ -76,6 +77,10 @@ def _share_texture(mesh: trimesh.Trimesh, images: dict[str, object]) -> None:
 def save_scene(scene: SemanticScene, path: str | Path) -> tuple[Path, Path]:
     """Write ``scene`` to ``<stem>.glb`` and ``<stem>.json``.
 
+    Both files are encoded first and then each written atomically (a temporary file, then
+    ``os.replace``), the GLB before the sidecar: a killed save leaves the earlier files or a new GLB
+    whose sidecar still names the old parts, which :func:`load_scene` reports, never a truncated file.
+
     Args:
         scene: The scene to save.
         path: ``<stem>``, ``<stem>.glb`` or ``<stem>.json``; parent folders are created.
@@ -99,7 +104,7 @@ def save_scene(scene: SemanticScene, path: str | Path) -> tuple[Path, Path]:
                 "name": part.name,
             }
         )
-    glb_path.write_bytes(export.export(file_type="glb"))
+    glb = export.export(file_type="glb")
     sidecar = {
         "format": FORMAT_NAME,
         "version": FORMAT_VERSION,
@@ -111,7 +116,9 @@ def save_scene(scene: SemanticScene, path: str | Path) -> tuple[Path, Path]:
         "metadata": scene.metadata,
         "parts": parts,
     }
-    json_path.write_text(json.dumps(sidecar, indent=1, default=_jsonable) + "\n", encoding="utf-8")
+    text = json.dumps(sidecar, indent=1, default=_jsonable) + "\n"
+    atomic_write_bytes(glb_path, glb)
+    atomic_write_text(json_path, text)
     return glb_path, json_path
 
 
