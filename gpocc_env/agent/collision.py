@@ -23,6 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from gpocc_env.agent.config import AgentConfig
+from gpocc_env.core.limits import check_raster_cells
 from gpocc_env.scenes.scene import SemanticScene
 
 logger = logging.getLogger(__name__)
@@ -225,7 +226,9 @@ def obstacle_raster(
     z1 = scene.floor_z + agent.height
     bounds = scene.bounds
     origin = np.floor((bounds[0, :2] - pad_m) / cell) * cell
-    shape = tuple(int(s) for s in np.ceil((bounds[1, :2] + pad_m - origin) / cell))
+    counts = np.ceil((bounds[1, :2] + pad_m - origin) / cell)
+    check_raster_cells(counts.tolist(), cell, "obstacle_raster: the collision raster", "collision_cell")
+    shape = tuple(int(s) for s in counts)
     obstacles = np.zeros(shape, dtype=bool)
     for part in scene.parts:
         tris = np.asarray(part.mesh.triangles, dtype=np.float64)  # [T, 3, 3] world

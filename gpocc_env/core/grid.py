@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.limits import check_grid_voxels
 
 VOXEL_SIZE: float = 0.08
 LOCAL_GRID_SHAPE: tuple[int, int, int] = (60, 60, 36)
@@ -62,11 +63,22 @@ class VoxelGridSpec:
     # --- construction -------------------------------------------------------------------------
     @classmethod
     def around_bounds(cls, bounds: np.ndarray, voxel_size: float = VOXEL_SIZE, pad: int = 0) -> VoxelGridSpec:
-        """World-aligned grid covering ``bounds`` (``[2, 3]`` min / max corner), ``pad`` voxels each side."""
+        """World-aligned grid covering ``bounds`` (``[2, 3]`` min / max corner), ``pad`` voxels each side.
+
+        Raises:
+            ValueError: Bounds with NaN / inf, or a grid of more than
+                :data:`~gpocc_env.core.limits.MAX_GRID_VOXELS` voxels (checked before anything is allocated).
+        """
         bounds = np.asarray(bounds, dtype=np.float64)
+        if not np.isfinite(bounds).all():
+            raise ValueError(f"VoxelGridSpec.around_bounds: bounds {bounds.tolist()} hold NaN or inf")
+        if not voxel_size > 0:
+            raise ValueError(f"VoxelGridSpec.around_bounds: voxel_size must be positive, got {voxel_size}")
         lo = np.floor(bounds[0] / voxel_size) * voxel_size - pad * voxel_size
         hi = np.ceil(bounds[1] / voxel_size) * voxel_size + pad * voxel_size
-        shape = tuple(int(s) for s in np.maximum(np.round((hi - lo) / voxel_size), 1))
+        counts = np.maximum(np.round((hi - lo) / voxel_size), 1)
+        check_grid_voxels([float(c) for c in counts], voxel_size, "scene grid")
+        shape = tuple(int(s) for s in counts)
         return cls(origin=lo, voxel_size=voxel_size, shape=shape)  # type: ignore[arg-type]
 
     # --- geometry -----------------------------------------------------------------------------

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.core.limits import check_raster_cells
 from gpocc_env.mappers.protocol import Frame
 from gpocc_env.mappers.raycast import RayCastConfig, cast_frame_cached
 from gpocc_env.scenes.scene import SemanticScene
@@ -71,7 +72,11 @@ class CoverageTracker:
         self.z_band = (scene.floor_z - _BELOW_FLOOR_M, scene.floor_z + max_height_m)
         bounds = scene.bounds
         self.origin = np.floor(bounds[0, :2] / self.cell) * self.cell  # [2] world xy
-        shape = np.maximum(np.ceil((bounds[1, :2] - self.origin) / self.cell).astype(np.int64), 1)
+        counts = np.maximum(np.ceil((bounds[1, :2] - self.origin) / self.cell), 1)
+        check_raster_cells(
+            counts.tolist(), self.cell, "CoverageTracker: the explored-area raster", "coverage_cell_m"
+        )
+        shape = counts.astype(np.int64)
         ii, jj = np.meshgrid(np.arange(shape[0]), np.arange(shape[1]), indexing="ij")
         centers = self.origin + (np.stack([ii.ravel(), jj.ravel()], axis=-1) + 0.5) * self.cell
         self.floor = scene.contains_xy(centers).reshape(tuple(shape))  # [NX, NY] bool

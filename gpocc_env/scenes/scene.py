@@ -9,6 +9,7 @@ import numpy as np
 import trimesh
 
 from gpocc_env.core.classes import CLASS_NAMES, IGNORE, NUM_CLASSES
+from gpocc_env.core.limits import check_extent
 
 PartKind = Literal["solid", "shell"]
 
@@ -39,6 +40,14 @@ class ScenePart:
             raise ValueError(f"ScenePart {self.name!r}: kind must be 'solid' or 'shell', got {self.kind!r}")
         if len(self.mesh.faces) == 0:
             raise ValueError(f"ScenePart {self.name!r}: mesh has no faces")
+        vertices = np.asarray(self.mesh.vertices)
+        finite = np.isfinite(vertices).all(axis=1)
+        if not finite.all():
+            bad = np.flatnonzero(~finite)
+            raise ValueError(
+                f"ScenePart {self.name!r}: {len(bad)} of its {len(vertices)} vertices hold NaN or inf, the "
+                f"first is vertex {int(bad[0])} = {vertices[bad[0]].tolist()}; fix or remove them in the source"
+            )
 
     @property
     def class_name(self) -> str:
@@ -69,6 +78,12 @@ class SemanticScene:
         if not self.parts:
             raise ValueError(f"SemanticScene {self.name!r}: has no parts")
         self.floor_polygons = [np.asarray(p, dtype=np.float64).reshape(-1, 2) for p in self.floor_polygons]
+        # Here, before any grid or raster is sized from the bounds (gpocc_env.core.limits).
+        bounds = self.bounds
+        try:
+            check_extent(bounds[0], bounds[1], f"SemanticScene {self.name!r}")
+        except ValueError as err:
+            raise ValueError(f"{err}; farthest parts: {self._extreme_parts(bounds)}") from None
 
     @property
     def bounds(self) -> np.ndarray:
@@ -76,6 +91,17 @@ class SemanticScene:
         lo = np.min([p.mesh.bounds[0] for p in self.parts], axis=0)
         hi = np.max([p.mesh.bounds[1] for p in self.parts], axis=0)
         return np.stack([lo, hi])
+
+    def _extreme_parts(self, bounds: np.ndarray) -> str:
+        """The parts reaching the two ends of the longest side of ``bounds`` (where a stray vertex is)."""
+        axis = int(np.argmax(bounds[1] - bounds[0]))
+        low = min(self.parts, key=lambda p: p.mesh.bounds[0, axis])
+        high = max(self.parts, key=lambda p: p.mesh.bounds[1, axis])
+        name = "xyz"[axis]
+        return (
+            f"{low.name!r} ({name} = {low.mesh.bounds[0, axis]:.6g}), "
+            f"{high.name!r} ({name} = {high.mesh.bounds[1, axis]:.6g})"
+        )
 
     def parts_of_class(self, class_id: int) -> list[ScenePart]:
         return [p for p in self.parts if p.class_id == class_id]

@@ -14,11 +14,13 @@ voxel above / right of it (:data:`FACE_EPS`), so a plane on a face boundary is o
 from __future__ import annotations
 
 import logging
+from collections.abc import Iterator
 
 import numpy as np
 import trimesh
 
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.core.limits import MAX_TRIANGLE_EDGE_VOXELS
 
 logger = logging.getLogger(__name__)
 
@@ -46,6 +48,29 @@ def _lattice(n: int) -> np.ndarray:
     i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
     keep = (i + j) <= n
     return np.stack([i[keep], j[keep]], axis=1).astype(np.float64) / n
+
+
+def _lattice_blocks(n: int, max_points: int) -> Iterator[np.ndarray]:
+    """:func:`_lattice` ``(n)`` in blocks of at most ``max_points`` points (all of it in one when it fits).
+
+    A large triangle's lattice has ``(n + 1)(n + 2) / 2`` points; blocks keep the memory of one
+    chunk of :func:`surface_voxels` bounded whatever the triangle's size.
+    """
+    if (n + 1) * (n + 2) // 2 <= max_points:
+        yield _lattice(n)
+        return
+    rows: list[np.ndarray] = []
+    count = 0
+    for i in range(n + 1):
+        for start in range(0, n - i + 1, max_points):
+            j = np.arange(start, min(n - i + 1, start + max_points))
+            if count + len(j) > max_points and rows:
+                yield np.concatenate(rows).astype(np.float64) / n
+                rows, count = [], 0
+            rows.append(np.stack([np.full(len(j), i), j], axis=1))
+            count += len(j)
+    if rows:
+        yield np.concatenate(rows).astype(np.float64) / n
 
 
 _NEIGHBOURS = np.stack(np.meshgrid(*([np.arange(-1, 2)] * 3), indexing="ij"), axis=-1).reshape(-1, 3)
@@ -103,17 +128,29 @@ def surface_voxels(
     # Grid units, nudged by FACE_EPS so a triangle on a voxel face belongs to the upper voxel only.
     g = (tri - grid.origin) / grid.voxel_size + FACE_EPS
     shape = np.asarray(grid.shape)
+    # Triangles wholly outside the grid touch none of its voxels (and a far one would cost the most).
+    g = g[np.all((g.max(axis=1) >= -1) & (g.min(axis=1) <= shape + 1), axis=1)]
+    if len(g) == 0:
+        return np.zeros(0, dtype=np.int64)
     edges = np.linalg.norm(g[:, [1, 2, 0]] - g, axis=-1).max(axis=1)
+    longest = float(edges.max())
+    if not np.isfinite(longest) or longest > MAX_TRIANGLE_EDGE_VOXELS:
+        raise ValueError(
+            f"surface_voxels: a triangle edge of {longest * grid.voxel_size:.6g} m ({longest:.0f} voxels of "
+            f"{grid.voxel_size} m) exceeds the limit of {MAX_TRIANGLE_EDGE_VOXELS} voxels: a stray vertex? "
+            "check units"
+        )
     # Lattice spacing <= 1 voxel: every point of the triangle is within one voxel of a sample, so
     # the 27-neighbourhood of the sampled voxels holds every voxel the triangle touches.
     n_sub = np.maximum(1, np.ceil(edges)).astype(np.int64)
     pad_shape = tuple(int(x) + 2 for x in shape)
     n_pad = int(np.prod(pad_shape))
-    found = []
-    for n in np.unique(n_sub):
+    found = [np.zeros(0, dtype=np.int64)]
+    points_per_chunk = max(1, max_candidates_per_chunk // len(_NEIGHBOURS))
+    blocks = ((n, b) for n in np.unique(n_sub) for b in _lattice_blocks(int(n), points_per_chunk))
+    for n, bary in blocks:  # bary: [P, 2], one block of the lattice of the triangles with n_sub == n
         t_all = g[n_sub == n]
-        bary = _lattice(int(n))  # [P, 2]
-        step = max(1, max_candidates_per_chunk // (len(bary) * len(_NEIGHBOURS)))
+        step = max(1, points_per_chunk // len(bary))
         for s in range(0, len(t_all), step):
             tc = t_all[s : s + step]
             a, ab, ac = tc[:, 0], tc[:, 1] - tc[:, 0], tc[:, 2] - tc[:, 0]

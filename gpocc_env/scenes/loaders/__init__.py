@@ -51,7 +51,8 @@ def load_scene_file(
         label_map: PLY label -> class map (NYU40 by default).
 
     Raises:
-        SceneLoadError: Missing / unreadable file, unsupported type, no geometry, or no labels.
+        SceneLoadError: Missing / unreadable file, unsupported type, no geometry, no labels, vertices
+            holding NaN / inf, or an extent past :data:`~gpocc_env.core.limits.MAX_SCENE_EXTENT_M`.
     """
     path = Path(path)
     suffix = path.suffix.lower()
@@ -59,15 +60,20 @@ def load_scene_file(
         raise SceneLoadError(
             f"{path}: unsupported scene file type {suffix!r}; supported: {SUPPORTED_SUFFIXES}"
         )
-    if suffix == ".json" or _is_own_format(path):
-        if up_axis not in (None, "y") or unit_scale != 1.0:
-            raise ValueError(
-                f"{path}: a saved gpocc scene is already in world units; drop up_axis / unit_scale"
-            )
-        return load_scene(path)
-    if suffix == ".ply":
-        return load_labeled_ply(path, AxisOptions(up_axis or "z", unit_scale), label_field, label_map, rules)
-    return load_mesh_scene(path, rules, AxisOptions(up_axis or "y", unit_scale))
+    own = suffix == ".json" or _is_own_format(path)
+    if own and (up_axis not in (None, "y") or unit_scale != 1.0):
+        raise ValueError(f"{path}: a saved gpocc scene is already in world units; drop up_axis / unit_scale")
+    try:
+        if own:
+            return load_scene(path)
+        if suffix == ".ply":
+            axes = AxisOptions(up_axis or "z", unit_scale)
+            return load_labeled_ply(path, axes, label_field, label_map, rules)
+        return load_mesh_scene(path, rules, AxisOptions(up_axis or "y", unit_scale))
+    except SceneLoadError:
+        raise
+    except ValueError as err:  # the scene's own checks (NaN vertices, extent, options): name the file
+        raise SceneLoadError(f"{path}: {err}") from err
 
 
 __all__ = [

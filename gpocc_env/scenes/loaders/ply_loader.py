@@ -80,6 +80,13 @@ def load_labeled_ply(
         raise SceneLoadError(
             f"{path}: has no faces (a point cloud or empty mesh); a labelled triangle mesh is needed"
         )
+    finite = np.isfinite(np.asarray(mesh.vertices)).all(axis=1)
+    if not finite.all():
+        bad = np.flatnonzero(~finite)
+        raise SceneLoadError(
+            f"{path}: {len(bad)} of its {len(finite)} vertices hold NaN or inf, the first is vertex "
+            f"{int(bad[0])} = {np.asarray(mesh.vertices)[bad[0]].tolist()}; fix or remove them in the file"
+        )
     raw = mesh.metadata.get("_ply_raw", {})
     vertex_fields = _fields(raw, "vertex")
     face_fields = _fields(raw, "face")
