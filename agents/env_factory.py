@@ -20,6 +20,7 @@ import numpy as np
 
 import gpocc_env  # noqa: F401  (registers the env ids)
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.config import is_int, is_number
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
@@ -71,15 +72,15 @@ class EnvSpec(StrictConfig):
             raise ValueError(
                 f"EnvSpec: mapper='gpocc' needs mapper_checkpoint (e.g. {DEFAULT_GPOCC_CHECKPOINT!r})"
             )
-        if not (isinstance(self.image_size, int) and self.image_size >= 16):
+        if not (is_int(self.image_size) and self.image_size >= 16):
             raise ValueError(f"EnvSpec.image_size must be an int >= 16, got {self.image_size!r}")
-        if not (isinstance(self.max_episode_steps, int) and self.max_episode_steps > 0):
+        if not (is_int(self.max_episode_steps) and self.max_episode_steps > 0):
             raise ValueError(
                 f"EnvSpec.max_episode_steps must be a positive int, got {self.max_episode_steps!r}"
             )
         for name in ("coverage_weight", "occupancy_weight", "collision_penalty"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+            if not (is_number(v) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"EnvSpec.{name} must be a finite number >= 0, got {v!r}")
 
     def make_kwargs(self) -> dict[str, Any]:
@@ -118,7 +119,7 @@ class ScenePoolSpec(StrictConfig):
     def __post_init__(self) -> None:
         if self.split not in ("train", "val", "test"):
             raise ValueError(f"ScenePoolSpec.split must be 'train', 'val' or 'test', got {self.split!r}")
-        if not (isinstance(self.count, int) and self.count > 0) or self.first < 0:
+        if not (is_int(self.count) and self.count > 0) or not is_int(self.first) or self.first < 0:
             raise ValueError(f"ScenePoolSpec: need count > 0 and first >= 0, got {self.count}, {self.first}")
 
     @property

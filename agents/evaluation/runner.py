@@ -29,6 +29,7 @@ from agents.env_factory import (
 )
 from agents.scripted.base import ScriptedAgent
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.config import is_int
 from gpocc_env.core.files import atomic_write_text
 
 logger = logging.getLogger(__name__)
@@ -74,11 +75,11 @@ class EvalConfig(StrictConfig):
     def __post_init__(self) -> None:
         for name in ("scenes", "episodes", "steps"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not (is_int(v) and v > 0):
                 raise ValueError(f"EvalConfig.{name} must be a positive int, got {v!r}")
         for name in ("metric_every", "video_episodes", "first_scene"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 0):
+            if not (is_int(v) and v >= 0):
                 raise ValueError(f"EvalConfig.{name} must be an int >= 0, got {v!r}")
         if self.mapper == "gpocc" and self.mapper_checkpoint is None:
             object.__setattr__(self, "mapper_checkpoint", DEFAULT_GPOCC_CHECKPOINT)

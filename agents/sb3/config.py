@@ -29,6 +29,7 @@ from typing import Any, Literal
 from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.sb3.features import FeaturesConfig
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.config import is_int
 from gpocc_env.core.files import atomic_write_text
 
 PPO_DEFAULTS: dict[str, Any] = {
@@ -109,17 +110,15 @@ class TrainConfig(StrictConfig):
             raise ValueError(f"TrainConfig.algo must be an SB3 algorithm name, got {self.algo!r}")
         for name in ("total_timesteps", "n_envs", "eval_episodes", "eval_episode_steps"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not (is_int(v) and v > 0):
                 raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
         for name in ("eval_freq", "checkpoint_freq"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v >= 0):
+            if not (is_int(v) and v >= 0):
                 raise ValueError(f"TrainConfig.{name} must be an int >= 0, got {v!r}")
         if self.time_limit_s is not None and not self.time_limit_s > 0:
             raise ValueError(f"TrainConfig.time_limit_s must be positive or None, got {self.time_limit_s!r}")
-        if self.torch_threads is not None and not (
-            isinstance(self.torch_threads, int) and self.torch_threads > 0
-        ):
+        if self.torch_threads is not None and not (is_int(self.torch_threads) and self.torch_threads > 0):
             raise ValueError(
                 f"TrainConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
             )

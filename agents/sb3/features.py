@@ -21,6 +21,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.config import is_int
 
 POSE_SCALE_M = 10.0  # metres -> O(1) inputs; rooms here are at most ~20 m across
 
@@ -44,7 +45,7 @@ class FeaturesConfig(StrictConfig):
     def __post_init__(self) -> None:
         for name in ("image_dim", "map_dim", "vector_dim", "features_dim"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not (is_int(v) and v > 0):
                 raise ValueError(f"FeaturesConfig.{name} must be a positive int, got {v!r}")
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 from agents.scripted.base import FORWARD, TURN_LEFT, TURN_RIGHT, Observation, ScriptedAgent
 from gpocc_env.agent.config import StrictConfig
+from gpocc_env.core.config import is_int
 
 
 @dataclass(frozen=True)
@@ -21,7 +22,7 @@ class ForwardTurnConfig(StrictConfig):
     max_turns: int = 6
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.min_turns, int) and isinstance(self.max_turns, int)):
+        if not (is_int(self.min_turns) and is_int(self.max_turns)):
             raise TypeError("ForwardTurnConfig: min_turns and max_turns must be ints")
         if not 1 <= self.min_turns <= self.max_turns:
             raise ValueError(

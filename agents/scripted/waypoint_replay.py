@@ -26,6 +26,7 @@ from agents.scripted.base import (
 )
 from gpocc_env.agent.config import StrictConfig
 from gpocc_env.agent.motion import wrap_angle
+from gpocc_env.core.config import is_int
 from gpocc_env.core.grid import heading_yaw
 
 
@@ -56,7 +57,7 @@ class WaypointReplayConfig(StrictConfig):
     def __post_init__(self) -> None:
         if not self.reach_m > 0:
             raise ValueError(f"WaypointReplayConfig.reach_m must be positive, got {self.reach_m}")
-        if not (isinstance(self.max_collisions, int) and self.max_collisions > 0):
+        if not (is_int(self.max_collisions) and self.max_collisions > 0):
             raise ValueError(
                 f"WaypointReplayConfig.max_collisions must be a positive int, got {self.max_collisions!r}"
             )

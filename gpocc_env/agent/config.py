@@ -9,7 +9,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any, TypeVar
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import check_known_keys, is_number
 
 T = TypeVar("T", bound="StrictConfig")
 
@@ -57,7 +57,7 @@ def _strict_config_type(hint: Any) -> type[StrictConfig] | None:
 
 def _check_positive(owner: str, **values: float) -> None:
     for name, value in values.items():
-        if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
+        if not (is_number(value) and math.isfinite(value) and value > 0):
             raise ValueError(f"{owner}.{name} must be a positive finite number, got {value!r}")
 
 

@@ -13,7 +13,9 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
+from gpocc_env.core.config import is_int, is_number
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
+from gpocc_env.core.limits import MAX_IMAGE_SIDE
 from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes.scene import SemanticScene
 
@@ -32,8 +34,8 @@ class CameraConfig(StrictConfig):
     """The camera rig on the agent: ``num_cameras`` synchronised pinhole cameras at the agent's camera height.
 
     Attributes:
-        width: Image width, pixels.
-        height: Image height, pixels.
+        width: Image width, pixels (an int, at most :data:`~gpocc_env.core.limits.MAX_IMAGE_SIDE`).
+        height: Image height, pixels (likewise).
         hfov_deg: Horizontal field of view, degrees (Habitat: 90).
         znear: Near clipping plane, metres.
         zfar: Far clipping plane, metres; farther surfaces read depth 0 (no hit).
@@ -53,8 +55,15 @@ class CameraConfig(StrictConfig):
     def __post_init__(self) -> None:
         for name in ("width", "height", "num_cameras"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not (is_int(v) and v > 0):
                 raise ValueError(f"CameraConfig.{name} must be a positive int, got {v!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if v > MAX_IMAGE_SIDE:
+                raise ValueError(
+                    f"CameraConfig.{name}={v} exceeds the limit of {MAX_IMAGE_SIDE} pixels (GL framebuffers and "
+                    "per-frame buffers are sized from it; a typo, or a size meant for another field?)"
+                )
         if not 0.0 < self.hfov_deg < 180.0:
             raise ValueError(f"CameraConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
         if not 0.0 < self.znear < self.zfar:
@@ -120,7 +129,7 @@ class ObservationConfig(StrictConfig):
                 f"ObservationConfig.map_channels: unknown {bad}; valid channels are {list(MAP_CHANNELS)}"
             )
         object.__setattr__(self, "map_channels", channels)
-        if not (isinstance(self.map_size, int) and self.map_size >= 8):
+        if not (is_int(self.map_size) and self.map_size >= 8):
             raise ValueError(f"ObservationConfig.map_size must be an int >= 8, got {self.map_size!r}")
         if not self.map_cell_m > 0:
             raise ValueError(f"ObservationConfig.map_cell_m must be positive, got {self.map_cell_m}")
@@ -160,7 +169,7 @@ class RewardConfig(StrictConfig):
             )
         for name in ("coverage", "occupancy", "collision", "step"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v)):
+            if not (is_number(v) and math.isfinite(v)):
                 raise ValueError(f"RewardConfig.{name} must be a finite number, got {v!r}")
 
 
@@ -220,7 +229,7 @@ class ExploreConfig(StrictConfig):
                 f"ExploreConfig.scene must be a SemanticScene, a name / path / 'split:index' string or None, "
                 f"got {type(self.scene).__name__}"
             )
-        if self.scene_pool is not None and not (isinstance(self.scene_pool, int) and self.scene_pool >= 1):
+        if self.scene_pool is not None and not (is_int(self.scene_pool) and self.scene_pool >= 1):
             raise ValueError(
                 f"ExploreConfig.scene_pool must be a positive int or None, got {self.scene_pool!r}"
             )

@@ -36,11 +36,22 @@ class SceneSource:
         split: ``"train"``, ``"val"`` or ``"test"``.
         pool: Draw among the first ``pool`` scenes of the split only (None: all of it).
         cache_size: How many resolved scenes to keep (raised to ``pool`` up to 16).
+
+    Raises:
+        ValueError: ``fixed`` names no scene (an unknown name, a missing file, an index past the end
+            of a split): checked here, without building it, so that the env fails when it is made.
     """
 
     def __init__(
         self, fixed: SceneSpec | None, split: str, pool: int | None = None, cache_size: int = 4
     ) -> None:
+        if isinstance(fixed, str):
+            from gpocc_env.scenes import check_scene_spec  # lazy: the generator and loaders are heavy
+
+            try:
+                check_scene_spec(fixed)
+            except ValueError as err:
+                raise ValueError(f"unknown scene {fixed!r}: {err}") from err
         self.fixed = fixed
         self.split = split
         self.pool = pool

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpocc_env.core.camera import CameraIntrinsics, pixel_rays
+from gpocc_env.core.config import is_int
 from gpocc_env.core.grid import VoxelGridSpec
 
 
@@ -40,7 +41,7 @@ class RayCastConfig:
     hit_snap_m: float = 1e-3
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.pixel_stride, int) and self.pixel_stride >= 1):
+        if not (is_int(self.pixel_stride) and self.pixel_stride >= 1):
             raise ValueError(f"RayCastConfig.pixel_stride must be an int >= 1, got {self.pixel_stride!r}")
         for name in ("free_step_m", "free_margin_m"):
             v = getattr(self, name)

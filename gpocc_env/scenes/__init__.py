@@ -10,7 +10,7 @@ from gpocc_env.scenes.errors import SceneLoadError
 from gpocc_env.scenes.io import load_scene, save_scene
 from gpocc_env.scenes.loaders import NameRules, load_scene_file
 from gpocc_env.scenes.procedural import SPLITS, GeneratorConfig, generate_scene, scene_for_split
-from gpocc_env.scenes.resolve import resolve_scene
+from gpocc_env.scenes.resolve import check_scene_spec, resolve_scene
 from gpocc_env.scenes.scene import PartKind, ScenePart, SemanticScene
 
 __all__ = [
@@ -21,6 +21,7 @@ __all__ = [
     "SceneLoadError",
     "ScenePart",
     "SemanticScene",
+    "check_scene_spec",
     "generate_scene",
     "list_bundled_scenes",
     "load_bundled_scene",

@@ -28,24 +28,52 @@ def resolve_scene(spec: SemanticScene | str | Path) -> SemanticScene:
     """
     if isinstance(spec, SemanticScene):
         return spec
+    kind, value = _classify(spec)
+    if kind == "split":
+        split, index = value
+        return scene_for_split(split, index)
+    if kind == "seed":
+        return generate_scene(value)
+    if kind == "bundled":
+        return load_bundled_scene(value)
+    return load_scene_file(value)
+
+
+def check_scene_spec(spec: SemanticScene | str | Path) -> None:
+    """Raise the ValueError :func:`resolve_scene` would for a spec that names no scene, building nothing.
+
+    A split index out of range, an unknown name or a missing file fail here (cheap: no scene is
+    generated or read), so that an env given a bad scene fails when it is made, not at its first reset.
+    """
+    if not isinstance(spec, SemanticScene):
+        _classify(spec)
+
+
+def _classify(spec: str | Path) -> tuple[str, object]:
+    """``("split", (split, index))``, ``("seed", n)``, ``("bundled", name)`` or ``("file", path)``."""
     if not isinstance(spec, str | Path):
         raise ValueError(
             f"resolve_scene: expected a SemanticScene, a name or a path, got {type(spec).__name__}"
         )
     text = str(spec)
+    ranges = ", ".join(f"{name}:0..{len(r) - 1}" for name, r in SPLITS.items())
     if isinstance(spec, str):
         match = _SPLIT_SPEC.match(text)
         if match and match["split"] in SPLITS:
-            return scene_for_split(match["split"], int(match["index"]))
+            index = int(match["index"])
+            if index >= len(SPLITS[match["split"]]):
+                raise ValueError(
+                    f"resolve_scene: {text!r} is past the end of the {match['split']} split ({ranges})"
+                )
+            return "split", (match["split"], index)
         match = _SEED_SPEC.match(text)
         if match:
-            return generate_scene(int(match["seed"]))
+            return "seed", int(match["seed"])
         if text in list_bundled_scenes():
-            return load_bundled_scene(text)
+            return "bundled", text
     path = Path(text)
     if path.suffix.lower() in (*SUPPORTED_SUFFIXES, ".json") and path.is_file():
-        return load_scene_file(path)
-    ranges = ", ".join(f"{name}:0..{len(r) - 1}" for name, r in SPLITS.items())
+        return "file", path
     raise ValueError(
         f"resolve_scene: cannot make a scene of {text!r}. Valid: a bundled name {list_bundled_scenes()}; "
         f"'<split>:<index>' ({ranges}); 'seed:<n>'; or an existing file ending in "
