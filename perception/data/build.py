@@ -5,13 +5,24 @@ its own scenes and renderer: spawn-safe, no GL context crosses a process), so sh
 depend on the worker count. After every finished shard the manifest is rewritten with
 ``complete: false``; a build started with ``resume=True`` keeps every listed shard whose sha256
 still matches and rebuilds the rest.
+
+Workers die with the process that started them: each one asks the kernel for SIGKILL when its
+parent dies (Linux ``PR_SET_PDEATHSIG``; elsewhere a thread polls the parent's pid), so a build
+killed with SIGTERM or SIGKILL leaves no worker writing shards after it. Temporary shard files of
+dead processes are removed when the next build of the folder starts.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import json
 import logging
 import multiprocessing as mp
+import os
+import re
+import signal
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -33,6 +44,50 @@ from perception.data.shards import (
 )
 
 logger = logging.getLogger(__name__)
+
+
+_PR_SET_PDEATHSIG = 1  # linux/prctl.h
+_TEMPORARY = re.compile(r"^\.(shard_\d+\.npz|manifest\.json)\.(?P<pid>\d+)\.tmp$")
+
+
+def _exit_if_orphaned(parent_pid: int) -> None:
+    if os.getppid() != parent_pid:
+        os._exit(1)  # no cleanup: the parent is gone and nothing this process holds is wanted
+
+
+def _die_with_parent(parent_pid: int) -> None:
+    """Pool initializer: end this worker when the process that started it dies (module docstring)."""
+    libc_name = ctypes.util.find_library("c")
+    prctl = getattr(ctypes.CDLL(libc_name, use_errno=True), "prctl", None) if libc_name else None
+    if prctl is not None and prctl(_PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0) == 0:
+        _exit_if_orphaned(parent_pid)  # the parent may have died before prctl took effect
+        return
+
+    def watch() -> None:
+        while True:
+            _exit_if_orphaned(parent_pid)
+            time.sleep(0.5)
+
+    threading.Thread(target=watch, name="die-with-parent", daemon=True).start()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # alive, another user's
+        return True
+    return True
+
+
+def _remove_stale_temporaries(root: Path) -> None:
+    """Delete temporary shard / manifest files left by builds whose process is gone."""
+    for path in root.iterdir():
+        match = _TEMPORARY.match(path.name)
+        if match and not _pid_alive(int(match["pid"])):
+            logger.info("removing %s, left by a build that was killed", path)
+            path.unlink(missing_ok=True)
 
 
 def _build_shard(args: tuple[dict[str, Any], int]) -> tuple[int, str, list[int], float]:
@@ -112,6 +167,7 @@ def build_dataset(config: DatasetConfig, resume: bool = False, progress: bool = 
             f"{root} already holds a data set; pass resume=True (--resume) to finish or check it"
         )
     root.mkdir(parents=True, exist_ok=True)
+    _remove_stale_temporaries(root)
     done = _previous_shards(config) if resume else {}
     todo = [i for i in range(config.num_shards) if i not in done]
     logger.info("data set %s: %d shards kept, %d to build", root, len(done), len(todo))
@@ -139,7 +195,8 @@ def build_dataset(config: DatasetConfig, resume: bool = False, progress: bool = 
                 record(_build_shard(task))
         else:
             ctx = mp.get_context("spawn")
-            with ctx.Pool(min(config.workers, len(tasks))) as pool:
+            workers = min(config.workers, len(tasks))
+            with ctx.Pool(workers, initializer=_die_with_parent, initargs=(os.getpid(),)) as pool:
                 for result in pool.imap_unordered(_build_shard, tasks):
                     record(result)
     finally:

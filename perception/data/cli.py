@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import time
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
@@ -41,10 +42,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    # SystemExit unwinds through build_dataset: the pool is terminated and the bar closed.
+    raise SystemExit(128 + signum)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    return run_cli(lambda: _build(args), args.parser, args.debug)
+    previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    try:
+        return run_cli(lambda: _build(args), args.parser, args.debug)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def _build(args: argparse.Namespace) -> None:
