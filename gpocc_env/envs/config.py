@@ -88,9 +88,15 @@ class ObservationConfig(StrictConfig):
     """Which observation keys the env returns and their sizes.
 
     Attributes:
-        keys: Any of ``rgb, depth, pose, map, occupancy, coverage``. None: ``rgb, depth, pose, coverage``
+        keys: Any of ``rgb, depth, pose, map, occupancy, coverage``. None: ``rgb, pose, coverage``
             plus ``map`` when the env has a mapper. With several cameras ``rgb`` / ``depth`` become
-            ``rgb_0 .. rgb_{n-1}`` / ``depth_0 ..``.
+            ``rgb_0 .. rgb_{n-1}`` / ``depth_0 ..``. ``depth`` (float32 metres, ``[H, W, 1]``) is
+            there on request only: every default key follows the image and vector conventions of
+            Gymnasium's and stable-baselines3's ``check_env`` (uint8 images in [0, 255], 1D vectors),
+            so that SB3's ``MultiInputPolicy`` sees each one as what it is; a float image is neither,
+            and SB3's ``CombinedExtractor`` would flatten it into one MLP input per pixel. Policies
+            that want depth ask for it and read it with an image encoder
+            (:class:`agents.sb3.features.ExploreFeaturesExtractor` does, scaled by ``zfar``).
         map_size: Side of the egocentric top-down map, cells.
         map_cell_m: Cell of the map, metres (64 x 0.1 m = a 6.4 m window).
         map_channels: Channels of the map, any of ``occupied, explored, trajectory, agent``.
@@ -266,7 +272,7 @@ class ExploreConfig(StrictConfig):
         """The observation keys in use (the default depends on whether there is a mapper)."""
         if self.observation.keys is not None:
             return tuple(self.observation.keys)
-        keys = ["rgb", "depth", "pose", "coverage"]
+        keys = ["rgb", "pose", "coverage"]  # depth on request (ObservationConfig.keys)
         if self.mapper is not None:
-            keys.insert(3, "map")
+            keys.insert(2, "map")
         return tuple(keys)

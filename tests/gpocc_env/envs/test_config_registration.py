@@ -34,7 +34,7 @@ def test_camera_rig_offsets():
 
 
 def test_default_keys_depend_on_the_mapper():
-    assert ExploreConfig().resolved_keys() == ("rgb", "depth", "pose", "map", "coverage")
+    assert ExploreConfig().resolved_keys() == ("rgb", "pose", "map", "coverage")  # depth on request
     assert "map" not in ExploreConfig(mapper=None).resolved_keys()
     with pytest.raises(ValueError, match="map_channels"):
         ObservationConfig(map_channels=("walls",))  # type: ignore[arg-type]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import re
 import warnings
 
 import gymnasium as gym
@@ -13,20 +12,14 @@ from gpocc_env.envs import ENV_IDS
 from tests.gpocc_env.agent.fake_scenes import box_room
 from tests.gpocc_env.envs.conftest import small_kwargs
 
-# The issue fixes ``depth`` as float32 (H, W, 1) metres; SB3's checker calls every 3D Box an image and
-# says so. MultiInputPolicy then flattens it (no CNN), which is what a float depth map needs.
-SB3_FLOAT_DEPTH = re.compile(r"observation (space )?depth(_\d+)? is an image")
-
 
 def _ours(caught) -> list[str]:
-    """Warnings from our code or the checkers (not third-party deprecations), less SB3's float-depth note."""
-    out = []
-    for w in caught:
-        if SB3_FLOAT_DEPTH.search(str(w.message)):
-            continue
-        if any(s in w.filename for s in ("gpocc_env", "gymnasium", "stable_baselines3")):
-            out.append(f"{w.filename}: {w.message}")
-    return out
+    """Warnings from our code or the checkers (not third-party deprecations)."""
+    return [
+        f"{w.filename}: {w.message}"
+        for w in caught
+        if any(s in w.filename for s in ("gpocc_env", "gymnasium", "stable_baselines3"))
+    ]
 
 
 def test_all_ids_registered():
@@ -112,9 +105,15 @@ def test_sb3_subproc_vec_env_steps():
 
 def test_ppo_multi_input_policy_starts():
     from stable_baselines3 import PPO
+    from stable_baselines3.common.preprocessing import is_image_space
 
     env = gym.make("GPOcc/Explore-v0", **small_kwargs())
     model = PPO("MultiInputPolicy", env, n_steps=8, batch_size=8, n_epochs=1, seed=0, device="cpu", verbose=0)
+    extractors = model.policy.features_extractor.extractors
+    # Every default key is what SB3 takes it for: images to its CNN, vectors flattened (a few inputs each).
+    assert {k for k, s in model.observation_space.spaces.items() if is_image_space(s)} == {"rgb", "map"}
+    assert type(extractors["rgb"]).__name__ == "NatureCNN" and type(extractors["map"]).__name__ == "NatureCNN"
+    assert model.policy.features_extractor.features_dim < 1024  # no per-pixel MLP input
     model.learn(total_timesteps=8)
     action, _ = model.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(int(action))
@@ -137,3 +136,27 @@ def test_record_video(tmp_path):
     env.close()
     videos = list((tmp_path / "videos").glob("*.mp4"))
     assert videos and videos[0].stat().st_size > 0
+
+
+def test_depth_on_request_goes_through_the_image_cnn_of_our_extractor():
+    from stable_baselines3 import PPO
+
+    from agents.sb3.features import ExploreFeaturesExtractor
+
+    keys = ("rgb", "depth", "pose", "map", "coverage")
+    env = gym.make("GPOcc/Explore-v0", **small_kwargs(observation={"keys": keys}))
+    assert env.observation_space["depth"].dtype == np.float32  # metres, as before
+    model = PPO(
+        "MultiInputPolicy",
+        env,
+        policy_kwargs={"features_extractor_class": ExploreFeaturesExtractor},
+        n_steps=8,
+        batch_size=8,
+        n_epochs=1,
+        device="cpu",
+    )
+    ext = model.policy.features_extractor
+    assert ext.image_keys == ["depth", "rgb"] and ext.depth_scale == {"depth": 10.0}
+    assert ext.image_cnn[0].in_channels == 4  # depth stacked with rgb, not flattened
+    model.learn(total_timesteps=8)
+    env.close()

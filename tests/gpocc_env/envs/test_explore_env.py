@@ -134,7 +134,8 @@ def test_windowed_map_matches_full_projection():
 
 
 def test_channel_first_layout():
-    env = ExploreEnv(**small_kwargs(observation={"image_layout": "chw"}))
+    keys = ("rgb", "depth", "pose", "map", "coverage")
+    env = ExploreEnv(**small_kwargs(observation={"image_layout": "chw", "keys": keys}))
     obs, _ = env.reset(seed=0)
     assert (
         obs["rgb"].shape == (3, 64, 64)
