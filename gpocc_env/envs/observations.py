@@ -22,6 +22,7 @@ from gymnasium import spaces
 
 from gpocc_env.agent.motion import AgentPose, wrap_angle
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.core.limits import check_raster_cells
 from gpocc_env.envs.config import CameraConfig, ObservationConfig
 from gpocc_env.envs.topdown import obstacle_and_explored
 from gpocc_env.mappers.protocol import Mapper, occupancy_labels
@@ -121,6 +122,7 @@ class TrajectoryRaster:
     """The cells the agent's centre has passed through, on a 2D allocentric raster."""
 
     def __init__(self, origin: np.ndarray, shape: tuple[int, int], cell: float) -> None:
+        check_raster_cells(shape, cell, "TrajectoryRaster: the trajectory raster", "observation.map_cell_m")
         self.origin, self.cell = np.asarray(origin, dtype=np.float64), float(cell)
         self.mask = np.zeros(shape, dtype=bool)
         self.points: list[np.ndarray] = []

@@ -13,6 +13,7 @@ from gpocc_env.agent.config import AgentConfig
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.envs.config import CameraConfig, ExploreConfig, ObservationConfig
 from gpocc_env.envs.coverage import CoverageTracker
+from gpocc_env.envs.observations import TrajectoryRaster
 from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes import SceneLoadError, load_scene_file
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
@@ -60,6 +61,8 @@ def test_grids_rasters_and_triangles_past_their_limits_are_refused_before_alloca
         CoverageTracker(room, grid, 1e-4, 1.5, RayCastConfig())
     with pytest.raises(ValueError, match=r"collision raster.*collision_cell=0\.0001 m is too small"):
         obstacle_raster(room, AgentConfig(collision_cell=1e-4))
+    with pytest.raises(ValueError, match=r"trajectory raster.*map_cell_m=0\.0001 m is too small"):
+        TrajectoryRaster(np.zeros(2), (50_000, 40_000), 1e-4)
     far = np.array([[0.0, 0.0, 0.1], [1.0, 0.0, 0.1], [2_000.0, 1.0, 0.1]])
     with pytest.raises(ValueError, match=r"triangle edge of 2000 m .* a stray vertex\? check units"):
         surface_voxels(far, np.array([[0, 1, 2]]), grid)
