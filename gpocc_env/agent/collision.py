@@ -275,8 +275,8 @@ def navigation_grid(scene: SemanticScene, agent: AgentConfig) -> NavigationGrid:
     hit = _CACHE.get(key)
     if hit is not None and hit[0]() is scene:
         return hit[1]
-    for k in [k for k, (ref, _) in _CACHE.items() if ref() is None]:
-        del _CACHE[k]
     grid = build_navigation_grid(scene, agent)
     _CACHE[key] = (weakref.ref(scene), grid)
+    # The entry goes when its scene does (not at some later miss): a closed env's rasters are freed.
+    weakref.finalize(scene, _CACHE.pop, key, None)
     return grid

@@ -7,6 +7,7 @@ scene object, so its navigation grid, voxel ground truth and renderer geometry a
 from __future__ import annotations
 
 import logging
+import weakref
 from collections import OrderedDict
 from dataclasses import dataclass
 
@@ -108,13 +109,22 @@ def _resolve_scene(spec: str) -> SemanticScene:
     return scenes.load_scene(spec)
 
 
-_GT_CACHE: OrderedDict[int, tuple[SemanticScene, float, SceneGroundTruth]] = OrderedDict()
+# Keyed by id(scene); an entry holds only a weak reference to its scene and is dropped when the scene
+# dies, so the cache never keeps a closed env's scenes (meshes, rasters, labels) alive.
+_GT_CACHE: OrderedDict[int, tuple[weakref.ref[SemanticScene], float, SceneGroundTruth]] = OrderedDict()
+_GT_CACHE_SIZE = 16
+
+
+def _drop_ground_truth(key: int) -> None:
+    _GT_CACHE.pop(key, None)
 
 
 def scene_ground_truth(scene: SemanticScene, voxel_size: float) -> SceneGroundTruth:
-    """The voxel ground truth of ``scene`` (``gpocc_env.voxels.voxelize_scene``), cached per scene object."""
-    hit = _GT_CACHE.get(id(scene))
-    if hit is not None and hit[0] is scene and hit[1] == voxel_size:
+    """The voxel ground truth of ``scene`` (``gpocc_env.voxels.voxelize_scene``), cached while ``scene`` lives."""
+    key = id(scene)
+    hit = _GT_CACHE.get(key)
+    if hit is not None and hit[0]() is scene and hit[1] == voxel_size:
+        _GT_CACHE.move_to_end(key)
         return hit[2]
     from gpocc_env.voxels import voxelize_scene
 
@@ -124,7 +134,10 @@ def scene_ground_truth(scene: SemanticScene, voxel_size: float) -> SceneGroundTr
         raise RuntimeError(
             f"voxelize_scene returned labels {gt.labels.shape} for a grid of shape {gt.grid.shape}"
         )
-    _GT_CACHE[id(scene)] = (scene, voxel_size, gt)
-    while len(_GT_CACHE) > 16:
+    if hit is None or hit[0]() is not scene:
+        weakref.finalize(scene, _drop_ground_truth, key)
+    _GT_CACHE[key] = (weakref.ref(scene), voxel_size, gt)
+    _GT_CACHE.move_to_end(key)
+    while len(_GT_CACHE) > _GT_CACHE_SIZE:
         _GT_CACHE.popitem(last=False)
     return gt

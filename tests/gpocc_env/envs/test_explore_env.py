@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from gpocc_env.envs.explore import ExploreEnv
+from tests.gpocc_env.agent.fake_scenes import box_room
 from tests.gpocc_env.envs.conftest import small_kwargs
 
 
@@ -253,3 +254,26 @@ def test_gl_trace_is_released_with_the_scene():
     assert trace is not None and env._coverage.trace is trace and env.mapper.trace is trace
     env.close()
     assert env._trace is None and env.mapper.trace is None and trace._buffers == {}
+
+
+def test_a_closed_env_leaves_no_scene_alive_in_module_caches():
+    import gc
+    import weakref
+
+    from gpocc_env.agent import collision
+    from gpocc_env.envs import scene_source
+
+    scene = box_room(size=(5.0, 4.0), divider=True)
+    ref, key = weakref.ref(scene), id(scene)
+    env = ExploreEnv(**small_kwargs(scene=scene))
+    del scene
+    env.reset(seed=0)
+    env.step(0)
+    assert key in scene_source._GT_CACHE and any(k[0] == key for k in collision._CACHE)
+    env.close()
+    del env
+    gc.collect()
+    # The ground-truth and navigation caches held the last 16 scenes of the process (with their
+    # meshes and rasters) after their envs were gone: RSS grew with every new scene or env.
+    assert ref() is None
+    assert key not in scene_source._GT_CACHE and not any(k[0] == key for k in collision._CACHE)
