@@ -16,7 +16,7 @@ The PPO policy is trained by (or with ``--train`` here, with the same settings):
         --n-envs 2 --output-dir runs/bench_ppo --seed 0 --eval-freq 10000 --checkpoint-freq 5000
 
 Usage:
-    PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_agents.py --model runs/bench_ppo/model.zip
+    PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_agents.py --model runs/bench_ppo/policy.pt
 """
 
 from __future__ import annotations
@@ -37,6 +37,7 @@ import torch
 
 from agents.evaluation.report import markdown_report, plot_curves
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.sb3 import TRUST_PICKLE_HELP
 from agents.sb3.config import TrainConfig
 from agents.sb3.train import train_policy
 
@@ -98,7 +99,13 @@ def _training_section(model: Path) -> list[str]:
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--model", type=Path, default=Path("runs/bench_ppo/model.zip"))
+    p.add_argument(
+        "--model",
+        type=Path,
+        default=Path("runs/bench_ppo/policy.pt"),
+        help="the policy: policy.pt (weights only) or, with --trust-pickle, an SB3 model.zip",
+    )
+    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
     p.add_argument("--train", action="store_true", help="train the PPO policy first (the command above)")
     p.add_argument("--episodes", type=int, default=4)
     p.add_argument("--scenes", type=int, default=4)
@@ -128,7 +135,7 @@ def main() -> None:
         raise SystemExit(f"no PPO model at {args.model}; train it with `{TRAIN_COMMAND}` or pass --train")
 
     args.output.parent.mkdir(parents=True, exist_ok=True)
-    base = dict(split="val", scenes=args.scenes, first_scene=args.first_scene, episodes=args.episodes, steps=args.steps, seed=args.seed, image_size=64, metric_every=50)  # fmt: skip
+    base = dict(split="val", scenes=args.scenes, first_scene=args.first_scene, episodes=args.episodes, steps=args.steps, seed=args.seed, image_size=64, metric_every=50, trust_pickle=args.trust_pickle)  # fmt: skip
     ppo = f"ppo={args.model}"
     t0 = time.perf_counter()
     oracle = run_scripted_eval(

@@ -205,7 +205,7 @@ def run_scripted_eval(
     """Run every agent for ``config.episodes`` episodes (see the module docstring).
 
     Args:
-        agents: Scripted agent names (``random``, ``forward_turn``, ``frontier``, ``ppo:<model.zip>``) or a
+        agents: Scripted agent names (``random``, ``forward_turn``, ``frontier``, ``ppo:<policy.pt>``) or a
             mapping ``label -> factory(seed) -> agent`` (any object with ``reset`` / ``act``).
         config: Split, scenes, episodes, steps, mapper, seed, videos.
     """

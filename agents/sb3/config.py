@@ -64,7 +64,8 @@ class TrainConfig(StrictConfig):
         n_envs: Parallel workers.
         vec_env: ``"subproc"`` (``SubprocVecEnv``) or ``"dummy"`` (in-process; always for one worker).
         seed: Seeds the algorithm, the envs and the scene draws.
-        output_dir: Run folder: ``model.zip``, ``checkpoints/``, ``best/``, ``tb/``, ``monitor/``, the config.
+        output_dir: Run folder: ``policy.pt`` + ``policy.json``, ``model.zip``, ``checkpoints/``, ``best/``,
+            ``tb/``, ``monitor/``, the config.
         resume: A saved policy to continue from (its timestep counter continues): a weights-only
             ``policy.pt`` (:mod:`agents.sb3.policy_io`; the optimizer state continues, the
             hyper-parameters are this config's), or an SB3 ``.zip`` with ``trust_pickle``.

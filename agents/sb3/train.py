@@ -34,7 +34,8 @@ ON_POLICY = ("PPO", "A2C")
 @dataclass(frozen=True)
 class TrainResult:
     """Attributes:
-    model_path: The final saved model (``output_dir/model.zip``).
+    model_path: The final saved model as SB3 saves it (``output_dir/model.zip``; loading it needs trust).
+    policy_path: The final policy, weights only (``output_dir/policy.pt``, with ``policy.json``).
     timesteps: The model's env-step counter at the end (includes a resumed run's steps).
     trained_steps: Env steps trained in this call.
     seconds: Wall time of ``learn`` (callbacks included).
