@@ -13,7 +13,9 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
+from gpocc_env.core.config import is_int, is_number
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
+from gpocc_env.core.limits import MAX_IMAGE_SIDE
 from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes.scene import SemanticScene
 
@@ -32,8 +34,8 @@ class CameraConfig(StrictConfig):
     """The camera rig on the agent: ``num_cameras`` synchronised pinhole cameras at the agent's camera height.
 
     Attributes:
-        width: Image width, pixels.
-        height: Image height, pixels.
+        width: Image width, pixels (an int, at most :data:`~gpocc_env.core.limits.MAX_IMAGE_SIDE`).
+        height: Image height, pixels (likewise).
         hfov_deg: Horizontal field of view, degrees (Habitat: 90).
         znear: Near clipping plane, metres.
         zfar: Far clipping plane, metres; farther surfaces read depth 0 (no hit).
@@ -53,8 +55,15 @@ class CameraConfig(StrictConfig):
     def __post_init__(self) -> None:
         for name in ("width", "height", "num_cameras"):
             v = getattr(self, name)
-            if not (isinstance(v, int) and v > 0):
+            if not (is_int(v) and v > 0):
                 raise ValueError(f"CameraConfig.{name} must be a positive int, got {v!r}")
+        for name in ("width", "height"):
+            v = getattr(self, name)
+            if v > MAX_IMAGE_SIDE:
+                raise ValueError(
+                    f"CameraConfig.{name}={v} exceeds the limit of {MAX_IMAGE_SIDE} pixels (GL framebuffers and "
+                    "per-frame buffers are sized from it; a typo, or a size meant for another field?)"
+                )
         if not 0.0 < self.hfov_deg < 180.0:
             raise ValueError(f"CameraConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
         if not 0.0 < self.znear < self.zfar:
@@ -79,9 +88,15 @@ class ObservationConfig(StrictConfig):
     """Which observation keys the env returns and their sizes.
 
     Attributes:
-        keys: Any of ``rgb, depth, pose, map, occupancy, coverage``. None: ``rgb, depth, pose, coverage``
+        keys: Any of ``rgb, depth, pose, map, occupancy, coverage``. None: ``rgb, pose, coverage``
             plus ``map`` when the env has a mapper. With several cameras ``rgb`` / ``depth`` become
-            ``rgb_0 .. rgb_{n-1}`` / ``depth_0 ..``.
+            ``rgb_0 .. rgb_{n-1}`` / ``depth_0 ..``. ``depth`` (float32 metres, ``[H, W, 1]``) is
+            there on request only: every default key follows the image and vector conventions of
+            Gymnasium's and stable-baselines3's ``check_env`` (uint8 images in [0, 255], 1D vectors),
+            so that SB3's ``MultiInputPolicy`` sees each one as what it is; a float image is neither,
+            and SB3's ``CombinedExtractor`` would flatten it into one MLP input per pixel. Policies
+            that want depth ask for it and read it with an image encoder
+            (:class:`agents.sb3.features.ExploreFeaturesExtractor` does, scaled by ``zfar``).
         map_size: Side of the egocentric top-down map, cells.
         map_cell_m: Cell of the map, metres (64 x 0.1 m = a 6.4 m window).
         map_channels: Channels of the map, any of ``occupied, explored, trajectory, agent``.
@@ -120,7 +135,7 @@ class ObservationConfig(StrictConfig):
                 f"ObservationConfig.map_channels: unknown {bad}; valid channels are {list(MAP_CHANNELS)}"
             )
         object.__setattr__(self, "map_channels", channels)
-        if not (isinstance(self.map_size, int) and self.map_size >= 8):
+        if not (is_int(self.map_size) and self.map_size >= 8):
             raise ValueError(f"ObservationConfig.map_size must be an int >= 8, got {self.map_size!r}")
         if not self.map_cell_m > 0:
             raise ValueError(f"ObservationConfig.map_cell_m must be positive, got {self.map_cell_m}")
@@ -160,7 +175,7 @@ class RewardConfig(StrictConfig):
             )
         for name in ("coverage", "occupancy", "collision", "step"):
             v = getattr(self, name)
-            if not (isinstance(v, int | float) and math.isfinite(v)):
+            if not (is_number(v) and math.isfinite(v)):
                 raise ValueError(f"RewardConfig.{name} must be a finite number, got {v!r}")
 
 
@@ -220,7 +235,7 @@ class ExploreConfig(StrictConfig):
                 f"ExploreConfig.scene must be a SemanticScene, a name / path / 'split:index' string or None, "
                 f"got {type(self.scene).__name__}"
             )
-        if self.scene_pool is not None and not (isinstance(self.scene_pool, int) and self.scene_pool >= 1):
+        if self.scene_pool is not None and not (is_int(self.scene_pool) and self.scene_pool >= 1):
             raise ValueError(
                 f"ExploreConfig.scene_pool must be a positive int or None, got {self.scene_pool!r}"
             )
@@ -257,7 +272,7 @@ class ExploreConfig(StrictConfig):
         """The observation keys in use (the default depends on whether there is a mapper)."""
         if self.observation.keys is not None:
             return tuple(self.observation.keys)
-        keys = ["rgb", "depth", "pose", "coverage"]
+        keys = ["rgb", "pose", "coverage"]  # depth on request (ObservationConfig.keys)
         if self.mapper is not None:
-            keys.insert(3, "map")
+            keys.insert(2, "map")
         return tuple(keys)

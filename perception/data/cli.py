@@ -10,8 +10,10 @@ from __future__ import annotations
 
 import argparse
 import logging
+import signal
 import time
 
+from gpocc_env.core.cli import add_debug_flag, run_cli
 from perception.data.build import build_dataset
 from perception.data.config import DatasetConfig
 
@@ -34,12 +36,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         "--resume", action="store_true", help="keep valid shards of an earlier build, build the rest"
     )
     p.add_argument("--no-progress", action="store_true")
-    return p.parse_args(argv)
+    add_debug_flag(p)
+    args = p.parse_args(argv)
+    args.parser = p
+    return args
 
 
-def main(argv: list[str] | None = None) -> None:
+def _exit_on_sigterm(signum: int, frame: object) -> None:
+    # SystemExit unwinds through build_dataset: the pool is terminated and the bar closed.
+    raise SystemExit(128 + signum)
+
+
+def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    previous = signal.signal(signal.SIGTERM, _exit_on_sigterm)
+    try:
+        return run_cli(lambda: _build(args), args.parser, args.debug)
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _build(args: argparse.Namespace) -> None:
     config = DatasetConfig(
         split=args.split,
         num_scenes=args.num_scenes,
@@ -61,4 +79,4 @@ def main(argv: list[str] | None = None) -> None:
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())
