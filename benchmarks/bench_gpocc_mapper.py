@@ -174,10 +174,13 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
             if step in (100, steps) or step == steps // 2:
                 mapper = base.mapper
                 idx, inside = base.ground_truth.grid.world_to_index(mapper.memory.means.double().numpy())
-                cells = len(np.unique(np.ravel_multi_index(idx[inside].T, base.ground_truth.grid.shape)))
+                flat = np.ravel_multi_index(idx[inside].T, base.ground_truth.grid.shape)
+                _, per_cell = np.unique(flat, return_counts=True)
                 sizes[step] = {
                     "gaussians": len(mapper.memory),
-                    "cells_with_a_mean": cells,
+                    "outside_the_grid": int((~inside).sum()),
+                    "cells_with_a_mean": len(per_cell),
+                    "max_per_cell": int(per_cell.max()) if per_cell.size else 0,
                     "observed_voxels": int(mapper.observed().sum()),
                     "rss_mb": round(_rss_mb(), 1),
                 }
@@ -231,13 +234,14 @@ def _print(r: dict) -> None:
     if r["render_ms_median"] is not None:
         print(f"  env.render(): median {r['render_ms_median']:.1f} ms, max {r['render_ms_max']:.1f} ms")
     for step, s in r["sizes"].items():
-        per_cell = s["gaussians"] / max(s["cells_with_a_mean"], 1)
+        inside = s["gaussians"] - s["outside_the_grid"]
         print(
-            f"  step {step}: {s['gaussians']} memory Gaussians in {s['cells_with_a_mean']} cells holding a mean "
-            f"({per_cell:.2f} per cell, bound {r['cell_budget']}); {s['observed_voxels']} observed voxels "
-            f"({s['gaussians'] / max(s['observed_voxels'], 1):.2f} per observed voxel); RSS {s['rss_mb']} MB"
+            f"  step {step}: {s['gaussians']} memory Gaussians ({s['outside_the_grid']} outside the scene grid); "
+            f"the {inside} inside hold {s['cells_with_a_mean']} voxels, at most {s['max_per_cell']} in one "
+            f"(bound {r['cell_budget']}); {s['observed_voxels']} observed voxels "
+            f"({inside / max(s['observed_voxels'], 1):.2f} Gaussians per observed voxel); RSS {s['rss_mb']} MB"
         )
-    print(f"  RSS at start {r['rss_start_mb']} MB, peak {r['peak_rss_mb']} MB")
+    print(f"  RSS at start {r['rss_start_mb']} MB, peak of the process so far {r['peak_rss_mb']} MB")
 
 
 def main() -> None:

@@ -27,7 +27,11 @@ from pathlib import Path
 
 import numpy as np
 
+from gpocc_env.core.cli import add_debug_flag, run_cli
+
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+
+PROG = "python -m gpocc_env.cli.demo"
 
 
 class ForwardUntilBlocked:
@@ -80,7 +84,7 @@ def default_scene() -> str:
 
 
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="python -m gpocc_env.cli.demo", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[0])
     p.add_argument(
         "--scene", default=None, help="bundled name, scene file or 'split:index' (default: a bundled scene)"
     )
@@ -104,6 +108,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument(
         "--metrics-every", type=int, default=1, help="compute IoU / mIoU every n steps (default 1)"
     )
+    add_debug_flag(p)
     args = p.parse_args(argv)
     learned = args.mapper.lower() == "gpocc"
     args.steps = args.steps if args.steps is not None else (150 if learned else 250)
@@ -114,6 +119,13 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    return run_cli(
+        lambda: run(args), argparse.ArgumentParser(prog="python -m gpocc_env.cli.demo"), args.debug
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """The episode, the printed figures and the pictures of :func:`main`."""
     import gymnasium as gym
     from tqdm import tqdm
 
@@ -128,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
         scene=scene,
         mapper=mapper,
         camera={"width": args.size, "height": args.size, "num_cameras": args.cameras},
+        # the walker turns towards the deeper half of the depth image (depth is on request only)
+        observation={"keys": ("rgb", "depth", "pose", "coverage") + (("map",) if mapper else ())},
     )
     base = env.unwrapped
     t0 = time.perf_counter()

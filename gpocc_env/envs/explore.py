@@ -72,7 +72,8 @@ class ExploreEnv(gym.Env):
 
     ## Observation space
 
-    A ``Dict`` with the keys of ``observation.keys`` (default ``rgb, depth, pose, map, coverage``):
+    A ``Dict`` with the keys of ``observation.keys`` (default ``rgb, pose, map, coverage``; ``depth``
+    and ``occupancy`` on request):
 
     | key | dtype, shape | units, frame |
     | --- | --- | --- |
@@ -131,7 +132,9 @@ class ExploreEnv(gym.Env):
 
     - v0: initial release (discrete / continuous motion, oracle mapper, coverage and occupancy rewards);
       before its first tagged release the oracle's per-voxel class changed from "latest hit" to the
-      voxelizer's priority rule, and frames are traced on the GL side by default.
+      voxelizer's priority rule, and frames are traced on the GL side by default; ``depth`` left the
+      default keys (float32 metres is no image for SB3's checker and policies; ask for it by name);
+      with ``mapper="gpocc"`` the scores of every step come from the running occupancy field.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
