@@ -225,8 +225,9 @@ def _plot(history: dict[str, list[float]], iou: dict[str, list[float]], path: Pa
         twin.set_ylim(0, area / ratio)
         twin.set_ylabel("explored floor, m$^2$")
     if iou["step"]:
-        ax[1].plot(iou["step"], iou["iou"], label="IoU", marker=".")
-        ax[1].plot(iou["step"], iou["miou"], label="mIoU", marker=".")
+        marker = "." if len(iou["step"]) <= 40 else None  # dots only where the points are few
+        ax[1].plot(iou["step"], iou["iou"], label="IoU", marker=marker)
+        ax[1].plot(iou["step"], iou["miou"], label="mIoU", marker=marker)
         ax[1].legend()
     ax[1].set(xlabel="step", ylabel="on observed voxels", ylim=(0, 1), title="mapper vs ground truth")
     fig.tight_layout()
