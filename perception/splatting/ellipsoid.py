@@ -126,18 +126,23 @@ def accumulate_ellipsoid_fields(
     z_lo = torch.ceil((-b - root) / az + u[gi, 2] - 0.5 - eps).long().clamp_min(0)
     z_hi = torch.floor((-b + root) / az + u[gi, 2] - 0.5 + eps).long().clamp_max(Z - 1)
     counts = torch.where(disc >= 0, (z_hi - z_lo + 1).clamp_min(0), torch.zeros_like(z_hi))
+    # per column, what each of its pairs needs, packed so that a pair reads one row (one gather)
+    dz0 = z_lo.double() + 0.5 - u[gi, 2]  # dz of the column's first pair
+    column = torch.stack([c0, az, 2.0 * b, dz0, ((x[rx] * Y + y) * Z + z_lo).double()], dim=-1)
     row, k = _segments(counts)
     if row.numel() == 0:
         return 0
-    z = z_lo[row] + k
+    per_pair = column[row]  # [P, 5]
     gp = gi[row]
-    dz = z.double() + 0.5 - u[gp, 2]
-    q = c0[row] + dz * (az[row] * dz + 2.0 * b[row])  # element-wise: the same bits whatever the batch
+    kf = k.double()
+    dz = per_pair[:, 3] + kf
+    # element-wise from the column's values: the same bits whatever the batch
+    q = per_pair[:, 0] + dz * (per_pair[:, 1] * dz + per_pair[:, 2])
+    index = per_pair[:, 4].long() + k
     inside = q <= m2
     if not bool(inside.all()):
-        q, gp, z, row = q[inside], gp[inside], z[inside], row[inside]
+        q, gp, index = q[inside], gp[inside], index[inside]
     kernel = torch.exp(-0.5 * q)  # [P] g at each kept voxel centre
-    index = (x[rx[row]] * Y + y[row]) * Z + z
     vals = torch.empty(index.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=dev)
     torch.mul(coef[gp], kernel.unsqueeze(-1), out=vals[:, 1:])
     ag = kernel if alpha is None else kernel.mul_(alpha[gp])  # k is used up: in place from here
