@@ -309,11 +309,10 @@ class GPOccMapper:
 
     def resync(self) -> None:
         """Rebuild the running field from the whole memory (after changing ``self.memory`` by hand)."""
-        scene = self._require_grid("resync")
+        self._require_grid("resync")
         self.invalidate()
         if self.incremental:
-            self.memory.take_changes()
-            self.field.reset(scene)
+            self.memory.take_changes()  # the whole memory is read below: its journal is spent
             self.field.rebuild(self.memory.gaussians)
 
     # --- internals ------------------------------------------------------------------------------------
@@ -377,9 +376,9 @@ class GPOccMapper:
     def _observed_on(self, grid: VoxelGridSpec, scene: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z] bool
         """The evidence of the module docstring on ``grid``, uncached."""
         if grid == scene:
+            if self.incremental:  # the field counts the means per voxel: no pass over the memory
+                return (self._observed | (self.field.mean_counts > 0)).reshape(scene.shape)
             out = self._observed.reshape(scene.shape).copy()
-            if self.incremental:
-                return out | (self.field.mean_counts > 0).reshape(scene.shape)
         else:
             idx, inside = scene.world_to_index(grid.centers().reshape(-1, 3))
             flat = np.zeros(grid.num_voxels, dtype=bool)
