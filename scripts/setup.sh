@@ -42,7 +42,8 @@ fi
 VPY="$ROOT/.venv/bin/python"
 
 # 3. Pinned CPU torch first, when none is present.
-if ! "$VPY" -c "import torch" >/dev/null 2>&1; then
+# (find_spec looks the package up without importing it: importing torch costs seconds)
+if ! "$VPY" -c "import importlib.util, sys; sys.exit(importlib.util.find_spec('torch') is None)" >/dev/null 2>&1; then
   log "installing $TORCH_PIN (CPU build)"
   "$VPY" -m pip install -q "$TORCH_PIN"
 fi
@@ -54,4 +55,4 @@ if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   "$VPY" -m pip install -q -e ".[$EXTRAS]"
   touch "$stamp"
 fi
-log "ready: $("$VPY" -c 'import torch, gymnasium; print(f"torch {torch.__version__}, gymnasium {gymnasium.__version__}")')"
+log "ready: $("$VPY" -c 'from importlib.metadata import version as v; print("torch " + v("torch") + ", gymnasium " + v("gymnasium"))')"

@@ -48,7 +48,20 @@ def _project_to_range_cells(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # -> ([N] m, [N] bool, [N] int64, [N] int64)
     """``(distance to the camera, projects into the image with z > 0, row, column)`` of each point;
     row and column index an ``h x w`` range map over the image (clipped where not inside)."""
-    p = (points - cam_to_world[:3, 3]) @ cam_to_world[:3, :3]  # world -> camera: R^T (x - t)
+    return _camera_points_to_range_cells(
+        (points - cam_to_world[:3, 3]) @ cam_to_world[:3, :3],
+        intrinsics,
+        h,
+        w,  # world -> camera: R^T (x - t)
+    )
+
+
+def _camera_points_to_range_cells(
+    p: np.ndarray,  # [N, 3] camera (OpenCV)
+    intrinsics: CameraIntrinsics,
+    h: int,
+    w: int,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # -> as _project_to_range_cells
     z = p[:, 2]
     front = z > 1e-6
     safe_z = np.where(front, z, 1.0)
@@ -82,15 +95,14 @@ def frustum_observed_indices(
         local = np.indices(tuple(hi - lo)).reshape(3, -1).T
     else:
         local = np.argwhere(~skip[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]])
-    idx = local + lo  # [N, 3] voxel indices of the grid
-    centres = _centres(grid, idx)
-    dist, inside, vq, uq = _project_to_range_cells(centres, intrinsics, cam_to_world, h, w)
+    # voxel index -> camera frame in one affine map: centre = (idx + 1/2) v R_g^T + o, p = R_c^T (centre - t)
+    rot = cam_to_world[:3, :3]
+    linear = grid.voxel_size * (grid.rotation.T @ rot)  # [3, 3] acting on row vectors of indices
+    offset = (0.5 * grid.voxel_size * grid.rotation.sum(1) + grid.origin - cam_to_world[:3, 3]) @ rot
+    offset = offset + lo @ linear  # the box's corner: the local indices need no shift
+    dist, inside, vq, uq = _camera_points_to_range_cells(local @ linear + offset, intrinsics, h, w)
     seen = inside & (dist <= range_map[vq, uq] + margin)
-    return np.ravel_multi_index(idx[seen].T, grid.shape).astype(np.int64)
-
-
-def _centres(grid: VoxelGridSpec, idx: np.ndarray) -> np.ndarray:  # [N, 3] int -> [N, 3] world
-    return ((idx + 0.5) * grid.voxel_size) @ grid.rotation.T + grid.origin
+    return np.ravel_multi_index((local[seen] + lo).T, grid.shape).astype(np.int64)
 
 
 def frustum_observed_reference(

@@ -14,6 +14,12 @@ covered, so the occupancy keeps its shape while the memory, the field and every 
 ``n / K`` as many Gaussians (the per-step cost of the learned mapper is dominated by them). Its
 occupancy threshold is calibrated with it (``benchmarks/embodied_calibration.py``).
 
+Culling (``cull_outside_grid``, on by default; not in the paper): a frame Gaussian whose m-sigma box
+(:func:`~perception.splatting.ellipsoid.reaches_grid`) misses the scene grid grown by one voxel puts
+nothing on the grid, so it is dropped before fusion. On this project's scenes 30-39 % of the memory
+lay outside the grid without it (predictions through doors and windows, beyond the scene's bounds),
+and every later step paid for them in the memory's fusion and budget.
+
 Free-space carving (``free_space_carving``, off by default; not in the paper, training-free): before
 a frame's Gaussians are fused, the memory Gaussians whose means that frame saw as free space - more
 than ``carving_margin`` in front of its predicted surfaces (:func:`~perception.mapping.frustum.
@@ -69,7 +75,7 @@ from perception.mapping.frustum import frustum_observed_indices, in_free_space
 from perception.memory import GaussianMemory, MemoryConfig
 from perception.memory.fusion import merge_consecutive
 from perception.models.gpocc import GPOccModel
-from perception.splatting.ellipsoid import ellipsoid_fields
+from perception.splatting.ellipsoid import ellipsoid_fields, reaches_grid
 from perception.splatting.fields import (
     check_occupancy_threshold,
     compose_probabilities,
@@ -93,6 +99,8 @@ class GPOccMapperConfig:
     anchors_per_ray: Gaussians kept per ray (each the moment merge of ``K / n`` consecutive
         anchors; module docstring), or None for all K (the paper). Must divide K; needs the model's
         Gaussians unpruned (``prune_tau`` 0), so that every ray has its K anchors.
+    cull_outside_grid: Drop the frame Gaussians that cannot reach the scene grid before fusion
+        (module docstring); False keeps every Gaussian, as the paper's memory does.
     occupancy_field: ``"incremental"`` (default): the running field of the memory's changes,
         ellipsoid cut-off; ``"splat"``: the reference, a from-scratch cube splat per query (module
         docstring).
@@ -110,6 +118,7 @@ class GPOccMapperConfig:
     observed_margin: float = 0.08
     anchors_per_ray: int | None = None
     occupancy_field: OccupancyFieldMode = "incremental"
+    cull_outside_grid: bool = True
     free_space_carving: bool = False
     carving_margin: float = 0.24
     occupancy_threshold: float | None = None
@@ -122,6 +131,10 @@ class GPOccMapperConfig:
                     f"GPOccMapperConfig.image_size must be (H, W), multiples of 8, got {self.image_size}"
                 )
             object.__setattr__(self, "image_size", size)
+        if not isinstance(self.cull_outside_grid, bool):
+            raise ValueError(
+                f"GPOccMapperConfig.cull_outside_grid must be a bool, got {self.cull_outside_grid!r}"
+            )
         if not isinstance(self.free_space_carving, bool):
             raise ValueError(
                 f"GPOccMapperConfig.free_space_carving must be a bool, got {self.free_space_carving!r}"
@@ -227,6 +240,7 @@ class GPOccMapper:
         frames = sorted(frames, key=lambda f: f.camera_index)  # a stable view order for the cache
         images, intrinsics, poses, depth, intr_objs = self._batch(frames)
         sensor = self.model.config.prior == "sensor_depth"
+        splat = self.model.config.splat
         with torch.inference_mode():
             out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
         self.invalidate()
@@ -241,6 +255,8 @@ class GPOccMapper:
             frame_gaussians = out.gaussians_world[0][v]
             if self._ray_group > 1:
                 frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
+            if self.config.cull_outside_grid:  # one voxel of margin: the merge radius is smaller
+                frame_gaussians = frame_gaussians[reaches_grid(frame_gaussians, grid, splat, 1)]
             self.memory.update(frame_gaussians)
             idx = frustum_observed_indices(  # the evidence only grows: test the voxels not yet observed
                 grid,

@@ -43,6 +43,28 @@ def _axis_sigmas(g: Gaussians, tg: TorchGrid) -> Tensor:  # -> [N, 3] std dev al
     return ((Rl * (g.scales / tg.voxel_size).unsqueeze(-2)).square().sum(-1)).sqrt()
 
 
+def reaches_grid(
+    g: Gaussians,  # world frame
+    grid: VoxelGridSpec,
+    config: SplatConfig,
+    margin_voxels: int = 0,
+) -> Tensor:  # -> [N] bool
+    """Which Gaussians' m-sigma boxes (the boxes :func:`accumulate_ellipsoid_fields` enumerates)
+    overlap ``grid`` grown by ``margin_voxels`` on every side.
+
+    A Gaussian outside puts no pair on the grid: its field there is exactly zero.
+    """
+    if len(g) == 0:
+        return torch.zeros(0, dtype=torch.bool, device=g.means.device)
+    g = Gaussians(*(t.double() for t in g.tensors()))
+    tg = TorchGrid.from_spec(grid, g.means.device, torch.float64)
+    u = (g.means - tg.origin) @ tg.rotation / tg.voxel_size  # [N, 3] grid coordinates, voxels
+    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()
+    base = torch.floor(u).long()
+    dims = torch.tensor(grid.shape, device=u.device)
+    return ((base + reach >= -margin_voxels) & (base - reach <= dims - 1 + margin_voxels)).all(-1)
+
+
 def _segments(counts: Tensor) -> tuple[Tensor, Tensor]:  # [R] >= 0 -> ([P] row, [P] position in row)
     """Row index and position within the row of every element of rows of ``counts`` elements."""
     rows = torch.repeat_interleave(torch.arange(counts.numel(), device=counts.device), counts)
@@ -90,7 +112,8 @@ def accumulate_ellipsoid_fields(
     keep = torch.nonzero((hi >= lo).all(-1)).squeeze(-1)
     if keep.numel() == 0:
         return 0
-    g, u, A, lo, hi = g[keep], u[keep], A[keep], lo[keep], hi[keep]
+    sel = lambda t: t.index_select(0, keep)  # noqa: E731  (index_select: ~3x a gather by [])
+    g, u, A, lo, hi = g[keep], sel(u), sel(A), sel(lo), sel(hi)
     w, alpha, c = mixture_weights(g, grid.voxel_size, config)
     coef = torch.cat([w.unsqueeze(-1), w.unsqueeze(-1) * c], dim=-1)  # [N, 12] (W, S)
     alpha = alpha if config.opacity_geometry else None
@@ -117,7 +140,7 @@ def accumulate_ellipsoid_fields(
     gi, dx = gx[rx], dx[rx]
     dy = y.double() + 0.5 - u[gi, 1]
     # 3. the z-interval in each column: a dz^2 + 2 b dz + c0 <= m^2
-    Ag = A[gi]
+    Ag = A.index_select(0, gi)
     az = Ag[:, 2, 2]
     b = Ag[:, 0, 2] * dx + Ag[:, 1, 2] * dy
     c0 = Ag[:, 0, 0] * dx * dx + 2.0 * Ag[:, 0, 1] * dx * dy + Ag[:, 1, 1] * dy * dy
@@ -132,8 +155,8 @@ def accumulate_ellipsoid_fields(
     row, k = _segments(counts)
     if row.numel() == 0:
         return 0
-    per_pair = column[row]  # [P, 5]
-    gp = gi[row]
+    per_pair = column.index_select(0, row)  # [P, 5]
+    gp = gi.index_select(0, row)
     kf = k.double()
     dz = per_pair[:, 3] + kf
     # element-wise from the column's values: the same bits whatever the batch
@@ -144,8 +167,10 @@ def accumulate_ellipsoid_fields(
         q, gp, index = q[inside], gp[inside], index[inside]
     kernel = torch.exp(-0.5 * q)  # [P] g at each kept voxel centre
     vals = torch.empty(index.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=dev)
-    torch.mul(coef[gp], kernel.unsqueeze(-1), out=vals[:, 1:])
-    ag = kernel if alpha is None else kernel.mul_(alpha[gp])  # k is used up: in place from here
+    torch.mul(coef.index_select(0, gp), kernel.unsqueeze(-1), out=vals[:, 1:])
+    ag = (
+        kernel if alpha is None else kernel.mul_(alpha.index_select(0, gp))
+    )  # k is used up: in place from here
     vals[:, 0] = ag.clamp_max_(1.0 - config.eps).neg_().log1p_()
     if sign != 1.0:
         vals.mul_(sign)

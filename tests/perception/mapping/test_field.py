@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from perception.splatting.ellipsoid import ellipsoid_fields
+from perception.splatting.ellipsoid import ellipsoid_fields, reaches_grid
 from perception.splatting.fields import compose_probabilities, labels_from_probabilities
 from tests.perception.mapping.rig import SCENE, make_frames, make_mapper
 
@@ -155,8 +155,10 @@ def test_a_local_region_is_splatted_with_the_same_cut_off(tmp_path):
 
 
 def test_the_per_ray_budget_merges_each_rays_anchors(tmp_path):
-    full = make_mapper(tmp_path, prune_tau=0.0)
-    budget = make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 4})
+    full = make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"cull_outside_grid": False})
+    budget = make_mapper(
+        tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 4, "cull_outside_grid": False}
+    )
     k = full.model.config.num_anchors
     fed: dict[int, int] = {}
     for m in (full, budget):
@@ -186,3 +188,20 @@ def test_the_mappers_memory_is_bounded_per_observed_voxel(tmp_path):
     counts = mapper.field.mean_counts
     assert 1 <= counts.max() <= budget
     assert len(mapper.memory) <= budget * int(mapper.observed().sum())
+
+
+def test_culling_drops_only_gaussians_that_put_nothing_on_the_scene_grid(tmp_path):
+    """With fusion out of the way (a tiny merge radius), culling changes nothing on the scene grid."""
+    kept, full = (
+        make_mapper(tmp_path, mapper_kwargs={"cull_outside_grid": cull, "memory": {"merge_radius": 1e-6}})
+        for cull in (True, False)
+    )
+    for m in (kept, full):
+        m.reset(SCENE)
+        for step in range(3):
+            m.update(make_frames(step))
+    config = kept.model.config.splat
+    assert len(kept.memory) < len(full.memory)  # the random model puts Gaussians outside the grid
+    assert bool(reaches_grid(kept.memory.gaussians, SCENE, config, 1).all())
+    torch.testing.assert_close(kept.field.fields, full.field.fields, rtol=1e-12, atol=1e-9)
+    np.testing.assert_array_equal(kept.labels(), full.labels())

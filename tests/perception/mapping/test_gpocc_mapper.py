@@ -5,6 +5,7 @@ import pytest
 import torch
 
 from gpocc_env.core.camera import CameraIntrinsics, pose_from_yaw_pitch
+from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Mapper
 from perception.checkpoints import save_checkpoint
 from perception.mapping import GPOccMapper, GPOccMapperConfig
@@ -16,24 +17,27 @@ from perception.mapping.frustum import (
 )
 from perception.models import GPOccModel, preset
 from tests.perception.mapping.rig import SCENE, SMALL, make_frames, make_mapper
+from tests.perception.splatting.test_splat import yaw_rotation
 
 _frames = make_frames
 _mapper = make_mapper
 
 
-def test_frustum_box_version_matches_the_all_voxels_reference():
+@pytest.mark.parametrize("grid_yaw", [0.0, 0.4])
+def test_frustum_box_version_matches_the_all_voxels_reference(grid_yaw):
+    grid = VoxelGridSpec(SCENE.origin, SCENE.voxel_size, SCENE.shape, yaw_rotation(grid_yaw))
     intr = CameraIntrinsics.from_hfov(80.0, 32, 24)
     pose = pose_from_yaw_pitch(np.array([0.3, 0.2, 1.1]), yaw=0.3, pitch=-0.3)
     rng = 0.5 + 2.0 * np.random.default_rng(0).random((6, 8))
-    fast = np.zeros(SCENE.num_voxels, dtype=bool)
-    fast[frustum_observed_indices(SCENE, intr, pose, rng, margin=0.08)] = True
-    ref = frustum_observed_reference(SCENE, intr, pose, rng, margin=0.08)
+    fast = np.zeros(grid.num_voxels, dtype=bool)
+    fast[frustum_observed_indices(grid, intr, pose, rng, margin=0.08)] = True
+    ref = frustum_observed_reference(grid, intr, pose, rng, margin=0.08)
     assert ref.sum() > 50
-    np.testing.assert_array_equal(fast.reshape(SCENE.shape), ref)
+    np.testing.assert_array_equal(fast.reshape(grid.shape), ref)
     # with the voxels observed before skipped, only the new ones are returned
-    before = np.zeros(SCENE.shape, dtype=bool)
+    before = np.zeros(grid.shape, dtype=bool)
     before[::2] = True
-    new = frustum_observed_indices(SCENE, intr, pose, rng, margin=0.08, skip=before)
+    new = frustum_observed_indices(grid, intr, pose, rng, margin=0.08, skip=before)
     expected = np.flatnonzero(ref & ~before)
     np.testing.assert_array_equal(np.sort(new), expected)
 

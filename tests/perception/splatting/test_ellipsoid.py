@@ -14,6 +14,7 @@ from perception.splatting.ellipsoid import (
     accumulate_ellipsoid_fields,
     ellipsoid_fields,
     ellipsoid_fields_reference,
+    reaches_grid,
 )
 from perception.splatting.fields import NUM_FIELD_CHANNELS, TorchGrid
 from tests.perception.splatting.test_splat import gaussians_in, small_grid
@@ -82,3 +83,22 @@ def test_gaussians_off_the_grid_add_nothing():
     out = torch.zeros(grid.num_voxels, NUM_FIELD_CHANNELS, dtype=torch.float64)
     assert accumulate_ellipsoid_fields(far, grid, SplatConfig(), out) == 0
     assert not out.any()
+
+
+@pytest.mark.parametrize("margin", [0, 1])
+def test_reaches_grid_never_drops_a_gaussian_that_puts_a_pair_on_the_grid(margin):
+    grid = small_grid(yaw=0.2)
+    config = SplatConfig()
+    g = gaussians_in(grid, 300, seed=5, dtype=torch.float32, scale=(0.02, 0.2))
+    centre = g.means.mean(0)
+    g = Gaussians(centre + 3.0 * (g.means - centre), g.scales, g.rotations, g.opacities, g.semantics)
+    reach = reaches_grid(g, grid, config, margin)
+    out = torch.zeros(grid.num_voxels, NUM_FIELD_CHANNELS, dtype=torch.float64)
+    pairs = torch.tensor([accumulate_ellipsoid_fields(g[i], grid, config, out) for i in range(len(g))])
+    _, inside = grid.world_to_index(g.means.double().numpy())
+    inside = torch.from_numpy(inside)
+    assert reach.dtype == torch.bool and reach.shape == (len(g),)
+    assert int((~reach).sum()) > 30  # many boxes miss the grid
+    assert int((reach & ~inside).sum()) > 5  # means outside whose boxes still reach in are kept
+    assert not bool((pairs[~reach] > 0).any())  # what is dropped put nothing on the grid
+    assert bool((reach >= reaches_grid(g, grid, config, 0)).all())  # a margin only adds
