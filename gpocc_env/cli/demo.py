@@ -202,9 +202,9 @@ def run(args: argparse.Namespace) -> int:
     _plot(history, iou_hist, args.out / "coverage.png")
     print(f"wrote {args.out / 'coverage.png'}, {args.out / 'summary.json'}", end="")
     if frames:
-        import imageio.v2 as imageio
+        from gpocc_env.render.animation import write_gif
 
-        imageio.mimsave(args.out / "episode.gif", frames, duration=100 * args.gif_every, loop=0)
+        write_gif(frames, args.out / "episode.gif", fps=10.0 / args.gif_every)
         print(f", {args.out / 'episode.gif'}", end="")
     print()
     return 0
