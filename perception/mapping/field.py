@@ -17,9 +17,9 @@ memory or the scene:
 Tolerance against the from-scratch splat of the same memory with the same cut-off
 (:func:`~perception.splatting.ellipsoid.ellipsoid_fields`): the same per-pair float64 values summed in
 another order, and subtracted values cancel to float64 rounding (~1e-16 relative per update; the
-tests check the sums to 1e-9 after a whole episode and the labels exactly). ``rebuild_every``
-recomputes the sums from the memory periodically anyway (off by default: the drift is far below
-what any decision sees).
+tests check the sums to 1e-9 after a whole episode and the labels exactly). :meth:`OccupancyField.
+rebuild` recomputes the sums from a Gaussian set (the mapper's ``resync``); the drift of an episode
+is far below what any decision sees, so nothing rebuilds them periodically.
 """
 
 from __future__ import annotations

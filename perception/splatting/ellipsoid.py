@@ -21,7 +21,8 @@ Against the dense reference (no cut-off) a dropped pair has ``g < exp(-m^2 / 2)`
 only by pairs with that bound. The values of a pair depend only on the Gaussian's parameters and
 the grid (computed in float64 whatever the batch), so subtracting a Gaussian removes what adding it
 put in, up to float64 rounding (the running field of :class:`perception.mapping.field.OccupancyField`
-relies on it). No gradients.
+relies on it). Float32 sums were measured ~30 % faster, but their residues (~1e-6 of a voxel's
+largest sum) reach the size of the mixture's ``eps`` once a voxel's Gaussians go away. No gradients.
 """
 
 from __future__ import annotations
@@ -90,6 +91,11 @@ def accumulate_ellipsoid_fields(
     if len(g) == 0:
         return 0
     check_inputs(g, grid, config)
+    if out.shape != (grid.num_voxels, NUM_FIELD_CHANNELS) or out.dtype != torch.float64:
+        raise ValueError(
+            f"accumulate_ellipsoid_fields: out must be [{grid.num_voxels}, {NUM_FIELD_CHANNELS}] float64 "
+            f"(the grid's voxels x (L, W, S)), got {list(out.shape)} {out.dtype}"
+        )
     if len(g) > _CHUNK:
         return sum(
             accumulate_ellipsoid_fields(g[i : i + _CHUNK], grid, config, out, sign, touched)
@@ -168,9 +174,8 @@ def accumulate_ellipsoid_fields(
     kernel = torch.exp(-0.5 * q)  # [P] g at each kept voxel centre
     vals = torch.empty(index.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=dev)
     torch.mul(coef.index_select(0, gp), kernel.unsqueeze(-1), out=vals[:, 1:])
-    ag = (
-        kernel if alpha is None else kernel.mul_(alpha.index_select(0, gp))
-    )  # k is used up: in place from here
+    # the kernel is used up: in place from here
+    ag = kernel if alpha is None else kernel.mul_(alpha.index_select(0, gp))
     vals[:, 0] = ag.clamp_max_(1.0 - config.eps).neg_().log1p_()
     if sign != 1.0:
         vals.mul_(sign)

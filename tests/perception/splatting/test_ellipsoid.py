@@ -102,3 +102,14 @@ def test_reaches_grid_never_drops_a_gaussian_that_puts_a_pair_on_the_grid(margin
     assert int((reach & ~inside).sum()) > 5  # means outside whose boxes still reach in are kept
     assert not bool((pairs[~reach] > 0).any())  # what is dropped put nothing on the grid
     assert bool((reach >= reaches_grid(g, grid, config, 0)).all())  # a margin only adds
+
+
+def test_the_running_sums_must_be_the_grids_float64_field():
+    grid = small_grid()
+    g = gaussians_in(grid, 3, seed=0, dtype=torch.float32)
+    for bad in (
+        torch.zeros(grid.num_voxels, NUM_FIELD_CHANNELS),  # float32
+        torch.zeros(grid.num_voxels - 1, NUM_FIELD_CHANNELS, dtype=torch.float64),
+    ):
+        with pytest.raises(ValueError, match="float64"):
+            accumulate_ellipsoid_fields(g, grid, SplatConfig(), bad)
