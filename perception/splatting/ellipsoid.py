@@ -13,16 +13,18 @@ model's frames). This op keeps exactly the pairs with ``q <= m^2``:
    where the quadratic ``q(z) <= m^2`` (its two roots, clipped to the grid). The pairs are enumerated
    from these intervals, so the work follows the kept pairs (~41 per Gaussian for the shipped
    model's frames), not the box; each is tested exactly once more.
-3. The 13 channels ``(log(1 - alpha g), p, p c)`` of the kept pairs are added, in float64, into a
-   caller's running ``[V, 13]`` field with a sign (+1 adds Gaussians, -1 removes them).
+3. The 13 channels ``(log(1 - alpha g), p, p c)`` of the kept pairs are added, with a sign (+1 adds
+   Gaussians, -1 removes them), into a caller's field: ``[V, 13]`` float64 sums (the from-scratch
+   reference), or the running field's ``[V, 14]`` float32 sums whose 14th channel counts the pairs
+   (+1 / -1 each), exact in float32, so that its owner can tell a voxel no Gaussian reaches any more
+   and zero it (:class:`perception.mapping.field.OccupancyField`).
 
 Against the dense reference (no cut-off) a dropped pair has ``g < exp(-m^2 / 2)`` (``e^-4.5`` =
 0.011 at ``m = 3``), the bound the cube cut-off states too; against the cube splat the two differ
 only by pairs with that bound. The values of a pair depend only on the Gaussian's parameters and
-the grid (computed in float64 whatever the batch), so subtracting a Gaussian removes what adding it
-put in, up to float64 rounding (the running field of :class:`perception.mapping.field.OccupancyField`
-relies on it). Float32 sums were measured ~30 % faster, but their residues (~1e-6 of a voxel's
-largest sum) reach the size of the mixture's ``eps`` once a voxel's Gaussians go away. No gradients.
+the grid (the pair geometry is float64 whatever the batch, so the same pairs are kept every time),
+so subtracting a Gaussian removes what adding it put in, up to the rounding of the field's dtype.
+No gradients.
 """
 
 from __future__ import annotations
@@ -36,6 +38,7 @@ from perception.splatting.config import SplatConfig
 from perception.splatting.fields import NUM_FIELD_CHANNELS, TorchGrid, check_inputs, mixture_weights
 from perception.splatting.splat import _quadratic_features
 
+RUNNING_FIELD_CHANNELS: int = NUM_FIELD_CHANNELS + 1  # float32 (L, W, S) + the pair count
 _CHUNK = 16384  # Gaussians per pass: ~1M pairs (~100 MB of float64 pair values) at most
 
 
@@ -78,7 +81,7 @@ def accumulate_ellipsoid_fields(
     g: Gaussians,  # world frame
     grid: VoxelGridSpec,
     config: SplatConfig,
-    out: Tensor,  # [V, 13] float64 running sums (L, W, S) on grid, C-order voxels; updated in place
+    out: Tensor,  # [V, 13] float64 sums (L, W, S), or [V, 14] float32 sums + pair count; C-order voxels
     sign: float = 1.0,
     touched: Tensor | None = None,  # [V] bool; set True at every voxel a kept pair reaches
 ) -> int:
@@ -91,10 +94,12 @@ def accumulate_ellipsoid_fields(
     if len(g) == 0:
         return 0
     check_inputs(g, grid, config)
-    if out.shape != (grid.num_voxels, NUM_FIELD_CHANNELS) or out.dtype != torch.float64:
+    layouts = {torch.float64: NUM_FIELD_CHANNELS, torch.float32: RUNNING_FIELD_CHANNELS}
+    if out.dim() != 2 or out.shape[0] != grid.num_voxels or layouts.get(out.dtype) != out.shape[1]:
         raise ValueError(
-            f"accumulate_ellipsoid_fields: out must be [{grid.num_voxels}, {NUM_FIELD_CHANNELS}] float64 "
-            f"(the grid's voxels x (L, W, S)), got {list(out.shape)} {out.dtype}"
+            f"accumulate_ellipsoid_fields: out must be the grid's [{grid.num_voxels}, {NUM_FIELD_CHANNELS}] "
+            f"float64 sums (L, W, S) or [{grid.num_voxels}, {RUNNING_FIELD_CHANNELS}] float32 sums + pair "
+            f"count, got {list(out.shape)} {out.dtype}"
         )
     if len(g) > _CHUNK:
         return sum(
@@ -172,11 +177,14 @@ def accumulate_ellipsoid_fields(
     if not bool(inside.all()):
         q, gp, index = q[inside], gp[inside], index[inside]
     kernel = torch.exp(-0.5 * q)  # [P] g at each kept voxel centre
-    vals = torch.empty(index.numel(), NUM_FIELD_CHANNELS, dtype=torch.float64, device=dev)
-    torch.mul(coef.index_select(0, gp), kernel.unsqueeze(-1), out=vals[:, 1:])
+    vals = torch.empty(index.numel(), out.shape[1], dtype=out.dtype, device=dev)
+    dt = out.dtype
+    torch.mul(coef.to(dt).index_select(0, gp), kernel.to(dt).unsqueeze(-1), out=vals[:, 1:NUM_FIELD_CHANNELS])
     # the kernel is used up: in place from here
     ag = kernel if alpha is None else kernel.mul_(alpha.index_select(0, gp))
     vals[:, 0] = ag.clamp_max_(1.0 - config.eps).neg_().log1p_()
+    if out.shape[1] == RUNNING_FIELD_CHANNELS:
+        vals[:, NUM_FIELD_CHANNELS] = 1.0  # the pair count
     if sign != 1.0:
         vals.mul_(sign)
     out.index_add_(0, index, vals)

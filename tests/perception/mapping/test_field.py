@@ -19,6 +19,36 @@ def _from_scratch(mapper) -> tuple[torch.Tensor, np.ndarray]:  # -> ([V, 13] flo
     return fields, labels
 
 
+# The running field sums in float32 (perception/mapping/field.py): ~sqrt(n) 6e-8 of the largest sum
+# after n updates of a voxel; 1e-5 of the largest sum holds with a wide margin over these episodes.
+SUMS_RTOL_OF_MAX = 1e-5
+NEAR_TIE = 1e-4  # decision margins below this may go either way between float32 and float64 sums
+
+
+def assert_sums_close(running: torch.Tensor, scratch: torch.Tensor) -> None:
+    """The running float32 sums against the from-scratch float64 ones, within the stated tolerance."""
+    assert running.dtype == torch.float32 and scratch.dtype == torch.float64
+    atol = SUMS_RTOL_OF_MAX * float(scratch.abs().max().clamp_min(1.0))
+    torch.testing.assert_close(running.double(), scratch, rtol=0.0, atol=atol)
+
+
+def assert_labels_match(mapper, scratch: torch.Tensor, labels: np.ndarray) -> None:
+    """Labels equal to the from-scratch ones wherever the decision is not a near tie."""
+    config, tau = mapper.model.config.splat, mapper.config.occupancy_threshold
+    probs = compose_probabilities(scratch.float(), SCENE.shape, config.eps)
+    if tau is None:  # argmax of 12: the gap between the two largest
+        top = probs.topk(2, dim=-1).values
+        margin = top[..., 0] - top[..., 1]
+    else:  # occupied when 1 - p_empty > tau, and then the argmax of the 11 classes
+        occ = 1.0 - probs[..., 0]
+        sem = probs[..., 1:].topk(2, dim=-1).values
+        margin = (occ - tau).abs()
+        margin = torch.where(occ > tau, torch.minimum(margin, sem[..., 0] - sem[..., 1]), margin)
+    clear = (margin > NEAR_TIE).numpy()
+    np.testing.assert_array_equal(mapper.labels()[clear], labels[clear])
+    assert clear.mean() > 0.99  # the exception stays an exception
+
+
 def _mean_histogram(mapper) -> np.ndarray:  # -> [V] int
     idx, inside = SCENE.world_to_index(mapper.memory.means.double().numpy())
     flat = np.ravel_multi_index(idx[inside].T, SCENE.shape)
@@ -41,8 +71,8 @@ def test_running_field_equals_the_splat_of_the_memory_every_step(tmp_path, thres
     for step in range(6):
         mapper.update(make_frames(step % 3))  # steps 3-5 revisit the poses of 0-2: fusion and carving
         fields, labels = _from_scratch(mapper)
-        torch.testing.assert_close(mapper.field.fields, fields, rtol=0.0, atol=1e-9)
-        np.testing.assert_array_equal(mapper.labels(), labels)
+        assert_sums_close(mapper.field.fields, fields)
+        assert_labels_match(mapper, fields, labels)
         np.testing.assert_array_equal(mapper.field.mean_counts, _mean_histogram(mapper))
         changed_total += mapper.field.last_changed.size
     occupied = (labels > 0).sum()
@@ -139,10 +169,10 @@ def test_resync_after_changing_the_memory_by_hand(tmp_path):
     mapper.memory.drop(torch.arange(len(mapper.memory)) % 2 == 0)
     mapper.resync()
     fields, labels = _from_scratch(mapper)
-    torch.testing.assert_close(mapper.field.fields, fields, rtol=0.0, atol=1e-9)
-    np.testing.assert_array_equal(mapper.labels(), labels)
+    assert_sums_close(mapper.field.fields, fields)
+    assert_labels_match(mapper, fields, labels)
     mapper.update(make_frames(1))  # and the journal goes on from there
-    torch.testing.assert_close(mapper.field.fields, _from_scratch(mapper)[0], rtol=0.0, atol=1e-9)
+    assert_sums_close(mapper.field.fields, _from_scratch(mapper)[0])
 
 
 def test_a_local_region_is_splatted_with_the_same_cut_off(tmp_path):
@@ -168,7 +198,7 @@ def test_the_per_ray_budget_merges_each_rays_anchors(tmp_path):
         m.update(make_frames(0, cameras=1))
     rays = (32 // 4) ** 2  # a 32 px frame has 8 x 8 rays
     assert k == 16 and fed == {id(full): rays * 16, id(budget): rays * 4}
-    torch.testing.assert_close(budget.field.fields, _from_scratch(budget)[0], rtol=0.0, atol=1e-9)
+    assert_sums_close(budget.field.fields, _from_scratch(budget)[0])
     assert (budget.labels() > 0).any()
     with pytest.raises(ValueError, match="divide"):
         make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 3})
@@ -203,5 +233,24 @@ def test_culling_drops_only_gaussians_that_put_nothing_on_the_scene_grid(tmp_pat
     config = kept.model.config.splat
     assert len(kept.memory) < len(full.memory)  # the random model puts Gaussians outside the grid
     assert bool(reaches_grid(kept.memory.gaussians, SCENE, config, 1).all())
-    torch.testing.assert_close(kept.field.fields, full.field.fields, rtol=1e-12, atol=1e-9)
+    assert_sums_close(kept.field.fields, full.field.fields.double())
     np.testing.assert_array_equal(kept.labels(), full.labels())
+
+
+def test_a_voxel_no_gaussian_reaches_any_more_is_exactly_empty(tmp_path):
+    """The pair count is exact in float32: emptied voxels keep no residue of the float32 sums."""
+    mapper = make_mapper(tmp_path)
+    mapper.reset(SCENE)
+    for step in range(3):
+        mapper.update(make_frames(step))
+    counts = mapper.field.pair_counts
+    assert counts.max() > 1 and torch.equal(counts, counts.round())  # integers, several per voxel
+    reached = counts > 0
+    half = torch.arange(len(mapper.memory)) % 2 == 0
+    mapper.memory.drop(half)
+    mapper.field.update(*mapper.memory.take_changes())
+    assert_sums_close(mapper.field.fields, _from_scratch(mapper)[0])
+    mapper.memory.drop(torch.ones(len(mapper.memory), dtype=torch.bool))
+    mapper.field.update(*mapper.memory.take_changes())
+    assert bool(reached.any()) and not bool(mapper.field.fields.any()) and not bool(counts.any())
+    assert not mapper.field.labels.any()
