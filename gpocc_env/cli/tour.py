@@ -8,6 +8,7 @@ the volume of every class (m^3) as a table.
 
 Usage:
     python -m gpocc_env.cli.tour [--scene studio] [--poses 4] [--size 256] [--out outputs/tour]
+        [--scene-options '{"up_axis": "auto", "unit_scale": 0.01}']
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ import numpy as np
 
 from gpocc_env.core.camera import pose_from_yaw_pitch
 from gpocc_env.core.classes import ClassId, colorize
-from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.cli import add_debug_flag, json_object_arg, run_cli
 from gpocc_env.render import RenderConfig, SceneRenderer
 from gpocc_env.scenes.scene import SemanticScene
 from gpocc_env.voxels import SceneOccupancy, voxelize_scene
@@ -155,6 +156,7 @@ def run_tour(
     num_poses: int = 4,
     image_size: int = 256,
     seed: int = 0,
+    scene_options: dict | None = None,
 ) -> TourResult:
     """Render ``scene`` from ``num_poses`` free poses and write the images and the top-down map.
 
@@ -165,12 +167,13 @@ def run_tour(
         num_poses: Number of camera poses.
         image_size: Width = height of the rendered images, pixels (HFOV 90).
         seed: Seed of the first pose's choice.
+        scene_options: How a scene file is read (:class:`~gpocc_env.scenes.loaders.SceneLoadOptions` fields).
     """
     from gpocc_env.scenes import resolve_scene
 
     if num_poses < 1:
         raise ValueError(f"run_tour: num_poses must be >= 1, got {num_poses}")
-    scene = resolve_scene(scene if scene is not None else default_scene_spec())
+    scene = resolve_scene(scene if scene is not None else default_scene_spec(), scene_options)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     occ = voxelize_scene(scene)
@@ -200,13 +203,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--poses", type=int, default=4, help="number of camera poses (default: 4)")
     parser.add_argument("--size", type=int, default=256, help="image width = height in pixels (default: 256)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the pose choice (default: 0)")
+    parser.add_argument(
+        "--scene-options",
+        default=None,
+        help='JSON object of scene loader options, e.g. \'{"up_axis": "auto", "unit_scale": 0.01}\' '
+        "(fields of gpocc_env.scenes.loaders.SceneLoadOptions)",
+    )
     add_debug_flag(parser)
     args = parser.parse_args(argv)
+    scene_options = json_object_arg(parser, "--scene-options", args.scene_options)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
     def run() -> None:
-        res = run_tour(args.scene, args.out, args.poses, args.size, args.seed)
+        res = run_tour(args.scene, args.out, args.poses, args.size, args.seed, scene_options)
         print(f"scene {res.scene_name!r}: {len(res.poses)} poses, {len(res.images)} images in {res.out_dir}/")
         print(format_volume_table(res.class_volumes))
 

@@ -186,6 +186,10 @@ class ExploreConfig(StrictConfig):
     Attributes:
         scene: A :class:`SemanticScene`, a bundled scene name, a scene file path, ``"split:index"``, or None
             to draw a procedural scene from ``split`` at every reset.
+        scene_options: How scene files are read: the fields of
+            :class:`~gpocc_env.scenes.loaders.SceneLoadOptions` (``format``, ``up_axis``, ``unit_scale``,
+            ``label_field``, ``extra_rules``, ``unknown``, ``class_map``, ``unlabelled``,
+            ``category_mapping``); a reset's ``options={"scene_options": {...}}`` replaces them.
         split: Split the scenes are drawn from when ``scene`` is None.
         scene_pool: Draw only among the first ``scene_pool`` scenes of ``split`` (None: the whole split). A new
             procedural scene costs seconds to generate and voxelize; up to 16 pooled scenes stay cached, so
@@ -210,6 +214,7 @@ class ExploreConfig(StrictConfig):
     """
 
     scene: SemanticScene | str | None = None
+    scene_options: Mapping[str, Any] | None = None
     split: Split = "train"
     scene_pool: int | None = None
     mapper: Any = "oracle"
@@ -234,6 +239,11 @@ class ExploreConfig(StrictConfig):
             raise TypeError(
                 f"ExploreConfig.scene must be a SemanticScene, a name / path / 'split:index' string or None, "
                 f"got {type(self.scene).__name__}"
+            )
+        if self.scene_options is not None and not isinstance(self.scene_options, Mapping):
+            raise TypeError(
+                f"ExploreConfig.scene_options must be a mapping (SceneLoadOptions fields) or None, "
+                f"got {type(self.scene_options).__name__}"
             )
         if self.scene_pool is not None and not (is_int(self.scene_pool) and self.scene_pool >= 1):
             raise ValueError(

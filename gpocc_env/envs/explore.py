@@ -98,8 +98,9 @@ class ExploreEnv(gym.Env):
 
     ## Starting state
 
-    ``reset(seed=..., options={"scene": ..., "start_pose": (x, y, yaw[, pitch])})``. The scene is the
-    option's (a :class:`SemanticScene`, bundled name, file path or ``"split:index"``), else the env's
+    ``reset(seed=..., options={"scene": ..., "scene_options": {...}, "start_pose": (x, y, yaw[, pitch])})``.
+    The scene is the option's (a :class:`SemanticScene`, bundled name, file path or ``"split:index"``;
+    a file is read with ``scene_options``, else the env's ``scene_options``), else the env's
     fixed ``scene``, else a procedural scene drawn from ``split`` (``scene_pool=N``: among its first N,
     cached, for fast resets). The start pose is the option's
     (world metres / radians; must be navigable) or a uniform navigable cell of the largest connected
@@ -166,7 +167,7 @@ class ExploreEnv(gym.Env):
         self.observation_space = build_observation_space(self.keys, cfg.camera, cfg.observation)
         self._rgb_keys, self._depth_keys = image_keys(cfg.camera)
         self._map_sampler = EgocentricMapSampler(cfg.observation.map_size, cfg.observation.map_cell_m)
-        self._source = SceneSource(cfg.scene, cfg.split, cfg.scene_pool)
+        self._source = SceneSource(cfg.scene, cfg.split, cfg.scene_pool, options=cfg.scene_options)
         self._rewards = RewardCalculator(cfg.reward)
         self._composite = CompositeRenderer()
         # Built lazily at the first reset, in the process that steps the env (vector-env workers).
@@ -214,7 +215,7 @@ class ExploreEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         options = check_reset_options(options)
-        scene = self._source.get(self.np_random, options.get("scene"))
+        scene = self._source.get(self.np_random, options.get("scene"), options.get("scene_options"))
         if scene is not self._scene:
             self._setup_scene(scene)
         assert self._nav is not None and self._coverage is not None and self._trajectory is not None

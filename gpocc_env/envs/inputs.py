@@ -20,7 +20,7 @@ from gpocc_env.agent.motion import (
     wrap_angle,
 )
 
-RESET_OPTIONS: tuple[str, ...] = ("scene", "start_pose")
+RESET_OPTIONS: tuple[str, ...] = ("scene", "scene_options", "start_pose")
 
 
 def check_reset_options(options: dict[str, Any] | None) -> dict[str, Any]:

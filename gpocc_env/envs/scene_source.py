@@ -6,10 +6,13 @@ scene object, so its navigation grid, voxel ground truth and renderer geometry a
 
 from __future__ import annotations
 
+import json
 import logging
 import weakref
 from collections import OrderedDict
+from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -37,36 +40,57 @@ class SceneSource:
         split: ``"train"``, ``"val"`` or ``"test"``.
         pool: Draw among the first ``pool`` scenes of the split only (None: all of it).
         cache_size: How many resolved scenes to keep (raised to ``pool`` up to 16).
+        options: How scene files are read (``ExploreConfig.scene_options``: a
+            :class:`~gpocc_env.scenes.loaders.SceneLoadOptions` dict), checked here.
 
     Raises:
-        ValueError: ``fixed`` names no scene (an unknown name, a missing file, an index past the end
-            of a split): checked here, without building it, so that the env fails when it is made.
+        SceneLoadError: ``fixed`` is a scene file that does not exist (``reason="missing"``).
+        ValueError: ``fixed`` names no scene (an unknown name, an index past the end of a split) or
+            ``options`` has unknown keys: checked here, without building anything, so that the env
+            fails when it is made.
     """
 
     def __init__(
-        self, fixed: SceneSpec | None, split: str, pool: int | None = None, cache_size: int = 4
+        self,
+        fixed: SceneSpec | None,
+        split: str,
+        pool: int | None = None,
+        cache_size: int = 4,
+        options: Mapping[str, Any] | None = None,
     ) -> None:
+        self.options = check_scene_options(options)
         if isinstance(fixed, str):
-            from gpocc_env.scenes import check_scene_spec  # lazy: the generator and loaders are heavy
+            from gpocc_env.scenes import SceneLoadError, check_scene_spec  # lazy: the loaders are heavy
 
             try:
                 check_scene_spec(fixed)
+            except SceneLoadError:
+                raise  # keeps its class and reason (missing, unreadable, ...)
             except ValueError as err:
                 raise ValueError(f"unknown scene {fixed!r}: {err}") from err
         self.fixed = fixed
         self.split = split
         self.pool = pool
         self.cache_size = max(cache_size, min(pool or 0, 16))
-        self._cache: OrderedDict[str, SemanticScene] = OrderedDict()
+        self._cache: OrderedDict[tuple[str, str], SemanticScene] = OrderedDict()
 
-    def get(self, rng: np.random.Generator, option: SceneSpec | None = None) -> SemanticScene:
-        """The scene of the next episode: ``option`` if given, else the fixed scene, else a split draw."""
+    def get(
+        self,
+        rng: np.random.Generator,
+        option: SceneSpec | None = None,
+        scene_options: Mapping[str, Any] | None = None,
+    ) -> SemanticScene:
+        """The scene of the next episode: ``option`` if given, else the fixed scene, else a split draw.
+
+        ``scene_options`` (a reset's) replace the env's loader options for this scene.
+        """
         spec = option if option is not None else self.fixed
         if spec is None:
             spec = f"{self.split}:{self._draw_index(rng)}"
-        return self.resolve(spec)
+        options = self.options if scene_options is None else check_scene_options(scene_options)
+        return self.resolve(spec, options)
 
-    def resolve(self, spec: SceneSpec) -> SemanticScene:
+    def resolve(self, spec: SceneSpec, options: Mapping[str, Any] | None = None) -> SemanticScene:
         if isinstance(spec, SemanticScene):
             return spec
         if not isinstance(spec, str):
@@ -74,14 +98,20 @@ class SceneSource:
                 f"scene must be a SemanticScene or a bundled name / file path / 'split:index' string, "
                 f"got {type(spec).__name__}"
             )
-        if spec in self._cache:
-            self._cache.move_to_end(spec)
-            return self._cache[spec]
+        options = self.options if options is None else options
+        key = (spec, json.dumps(dict(options or {}), sort_keys=True, default=str))
+        if key in self._cache:
+            self._cache.move_to_end(key)
+            return self._cache[key]
+        from gpocc_env.scenes import SceneLoadError
+
         try:
-            scene = _resolve_scene(spec)
+            scene = _resolve_scene(spec, options)
+        except SceneLoadError:
+            raise  # keeps its class and reason (missing, unreadable, unlabelled, implausible)
         except (FileNotFoundError, KeyError, ValueError) as err:
             raise ValueError(f"unknown scene {spec!r}: {err}") from err
-        self._cache[spec] = scene
+        self._cache[key] = scene
         while len(self._cache) > self.cache_size:
             self._cache.popitem(last=False)
         return scene
@@ -93,20 +123,22 @@ class SceneSource:
         return int(rng.integers(min(n, self.pool) if self.pool else n))
 
 
-def _resolve_scene(spec: str) -> SemanticScene:
-    """``gpocc_env.scenes.resolve_scene`` (bundled name, file path or ``"split:index"``).
+def check_scene_options(options: Mapping[str, Any] | None) -> dict[str, Any] | None:
+    """``options`` as a plain dict after checking them as ``SceneLoadOptions`` (unknown keys, bad values)."""
+    if options is None:
+        return None
+    if not isinstance(options, Mapping):
+        raise TypeError(f"scene_options must be a mapping or None, got {type(options).__name__}")
+    from gpocc_env.scenes.loaders import SceneLoadOptions  # lazy: the loaders are heavy
 
-    Until the scenes package offers ``resolve_scene``, ``"split:index"`` and file paths still work here.
-    """
-    import gpocc_env.scenes as scenes  # lazy: the generator and loaders are heavy
+    return SceneLoadOptions.from_dict(options).to_dict()
 
-    resolve = getattr(scenes, "resolve_scene", None)
-    if resolve is not None:
-        return resolve(spec)
-    split, _, index = spec.partition(":")
-    if split in scenes.SPLITS and index.isdigit():
-        return scenes.scene_for_split(split, int(index))
-    return scenes.load_scene(spec)
+
+def _resolve_scene(spec: str, options: Mapping[str, Any] | None = None) -> SemanticScene:
+    """``gpocc_env.scenes.resolve_scene`` (bundled name, file path or ``"split:index"``)."""
+    from gpocc_env.scenes import resolve_scene  # lazy: the generator and loaders are heavy
+
+    return resolve_scene(spec, options)
 
 
 # Keyed by id(scene); an entry holds only a weak reference to its scene and is dropped when the scene

@@ -31,7 +31,7 @@ def test_a_stray_vertex_is_refused_at_load_naming_the_file_and_the_cause(tmp_pat
     labels = [2 if lab == 99 else lab for lab in labels]  # no unmapped-label warning here
     _write_ply(tmp_path / "scan.ply", v, f, labels)
     with pytest.raises(
-        SceneLoadError, match=r"scan\.ply: .*scene extent 20000 m along x .*a stray vertex\? check units"
+        SceneLoadError, match=r"scan\.ply: a scene 2e\+04 m across .*not an indoor scene: a stray vertex, or"
     ):
         load_scene_file(tmp_path / "scan.ply")
     with pytest.raises(ValueError, match=r"extent 20000 m.*farthest parts: 'wall_w'.*'far' \(x = 20000\)"):
@@ -117,7 +117,11 @@ def test_a_bad_scene_fails_when_the_env_is_made():
     for spec, match in (
         ("no_such_scene", "cannot make a scene of 'no_such_scene'"),
         ("train:100000", "past the end of the train split"),
-        ("/nowhere/room.glb", "cannot make a scene of '/nowhere/room.glb'"),
     ):
         with pytest.raises(ValueError, match=rf"unknown scene .*{match}"):
             gym.make("GPOcc/Explore-v0", scene=spec)
+    with pytest.raises(SceneLoadError, match=r"/nowhere/room\.glb: file not found") as err:
+        gym.make("GPOcc/Explore-v0", scene="/nowhere/room.glb")  # keeps its class through the env
+    assert err.value.reason == "missing"
+    with pytest.raises(ValueError, match=r"SceneLoadOptions\.from_dict: unknown keys \['up'\]"):
+        gym.make("GPOcc/Explore-v0", scene="studio", scene_options={"up": "z"})

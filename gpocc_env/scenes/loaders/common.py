@@ -56,10 +56,10 @@ def check_file(path: str | Path, suffixes: tuple[str, ...]) -> Path:
     """The path, checked to exist and to have one of ``suffixes``."""
     path = Path(path)
     if not path.is_file():
-        raise SceneLoadError(f"{path}: file not found")
+        raise SceneLoadError(f"{path}: file not found", "missing")
     if path.suffix.lower() not in suffixes:
         raise SceneLoadError(
-            f"{path}: unsupported file type {path.suffix!r}; supported: {', '.join(suffixes)}"
+            f"{path}: unsupported file type {path.suffix!r}; supported: {', '.join(suffixes)}", "unsupported"
         )
     return path
 

@@ -12,9 +12,11 @@ import logging
 import warnings
 from pathlib import Path
 
+import numpy as np
 import trimesh
 
 from gpocc_env.scenes.errors import SceneLoadError
+from gpocc_env.scenes.loaders.checks import check_plausible_size
 from gpocc_env.scenes.loaders.common import AxisOptions, check_file, floor_region, kind_for
 from gpocc_env.scenes.loaders.name_rules import NameRules
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
@@ -30,7 +32,8 @@ def _read(path: Path) -> trimesh.Scene:
         return trimesh.load(str(path), force="scene", process=False, **kwargs)
     except Exception as err:  # trimesh raises many types for corrupt files
         raise SceneLoadError(
-            f"{path}: cannot read the file as {path.suffix[1:].upper()} ({type(err).__name__}: {err})"
+            f"{path}: cannot read the file as {path.suffix[1:].upper()} ({type(err).__name__}: {err})",
+            "unreadable",
         ) from err
 
 
@@ -86,12 +89,16 @@ def load_mesh_scene(
         instance = instances.setdefault(owner, len(instances) + 1)
         parts.append(ScenePart(mesh, class_id, instance, kind_for(class_id, mesh), node))
     if not parts:
-        raise SceneLoadError(f"{path}: contains no triangle geometry (no mesh with faces); nothing to load")
+        raise SceneLoadError(
+            f"{path}: contains no triangle geometry (no mesh with faces); nothing to load", "unreadable"
+        )
     if matched == 0:
         raise SceneLoadError(
             f"{path}: has no labels: none of its {len(parts)} node names matched a class rule "
             f"(names: {sorted(unknown)[:20]}); name the nodes after their class or pass "
-            f"rules=NameRules().with_rules({{'keyword': class_id}})"
+            f"rules=NameRules().with_rules({{'keyword': class_id}}), or scene_options={{'format': 'geometry'}} to "
+            "classify by geometry",
+            "unlabelled",
         )
     if unknown:
         target = "objects (11)" if rules.unknown == "objects" else "unknown (255, ignored)"
@@ -100,6 +107,9 @@ def load_mesh_scene(
         )
         logger.warning(message)
         warnings.warn(message, UserWarning, stacklevel=3)
+    lo = np.min([p.mesh.bounds[0] for p in parts], axis=0)
+    hi = np.max([p.mesh.bounds[1] for p in parts], axis=0)
+    check_plausible_size(np.stack([lo, hi]), path, axes.unit_scale)
     polygons, floor_z = floor_region(parts, path)
     return SemanticScene(
         parts=parts,

@@ -102,13 +102,19 @@ def test_unknown_ignore_policy_and_unit_scale(tmp_path):
     np.testing.assert_allclose(parts["Wall_North"].mesh.bounds[:, 2], [0, 1.25], atol=1e-6)
 
 
-def test_z_up_option_keeps_axes(tmp_path):
+def test_a_wrong_up_axis_is_refused_naming_the_other_and_auto_finds_it(tmp_path):
     path = tmp_path / "room.glb"
     _named_scene().export(path)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        scene = load_scene_file(path, up_axis="z")
-    np.testing.assert_allclose(_by_name(scene)["Wall_North"].mesh.bounds[:, 1], [0, 2.5], atol=1e-6)
+        with pytest.raises(
+            SceneLoadError, match=r"floor stands vertical.*probably 'y'; pass up_axis='y'"
+        ) as err:
+            load_scene_file(path, up_axis="z")
+        assert err.value.reason == "implausible"
+        scene = load_scene_file(path, options={"up_axis": "auto"})
+    np.testing.assert_allclose(_by_name(scene)["Floor"].mesh.bounds[:, 2], [-0.1, 0], atol=1e-6)
+    np.testing.assert_allclose(_by_name(scene)["Wall_North"].mesh.bounds[:, 2], [0, 2.5], atol=1e-6)
 
 
 def test_name_rules_word_matching_and_order():
@@ -188,7 +194,7 @@ def test_labeled_ply_maps_nyu40(tmp_path, binary):
     path = tmp_path / "scene0000_00_vh_clean_2.labels.ply"
     v, f, labels = _scan_like()
     _write_ply(path, v, f, labels, binary=binary)
-    with pytest.warns(UserWarning, match=r"labels \[99\] are not in the label map and became objects"):
+    with pytest.warns(UserWarning, match=r"labels \[99\] are not in the class table and became objects"):
         scene = load_scene_file(path)
     classes = {p.class_id: p for p in scene.parts}
     assert set(classes) == {ClassId.FLOOR, ClassId.CHAIR, ClassId.OBJECTS, IGNORE}
@@ -217,8 +223,9 @@ def test_ply_without_labels_is_a_clear_error(tmp_path):
     _write_ply(path, v, f, labels=None)
     with pytest.raises(
         SceneLoadError, match=r"scan\.ply: has no labels: no per-vertex or per-face property 'label'"
-    ):
-        load_scene_file(path)
+    ) as err:
+        load_scene_file(path, options={"unlabelled": "error"})
+    assert err.value.reason == "unlabelled"
     _write_ply(path, v, f, labels=[1] * len(v), field="nyu40")
     assert load_scene_file(path, label_field="nyu40").parts[0].class_id == ClassId.WALL
 
@@ -233,12 +240,16 @@ def test_files_without_geometry_or_unreadable_are_clear_errors(tmp_path):
         load_scene_file(empty)
     bad = tmp_path / "broken.glb"
     bad.write_bytes(b"glTF\x02\x00\x00\x00garbage")
-    with pytest.raises(SceneLoadError, match=r"broken\.glb: cannot read the file as GLB"):
+    with pytest.raises(SceneLoadError, match=r"broken\.glb: the file is truncated") as err:
         load_scene_file(bad)
-    with pytest.raises(SceneLoadError, match=r"missing\.obj: file not found"):
+    assert err.value.reason == "unreadable"
+    with pytest.raises(SceneLoadError, match=r"missing\.obj: file not found") as err:
         load_scene_file(tmp_path / "missing.obj")
-    with pytest.raises(SceneLoadError, match=r"unsupported scene file type '\.stl'"):
+    assert err.value.reason == "missing"
+    (tmp_path / "x.stl").write_text("solid x\nendsolid x\n")
+    with pytest.raises(SceneLoadError, match=r"unsupported scene file type '\.stl'") as err:
         load_scene_file(tmp_path / "x.stl")
+    assert err.value.reason == "unsupported"
     lines = tmp_path / "lines.obj"
     lines.write_text("o Chair\nv 0 0 0\nv 1 0 0\nl 1 2\n")
     with pytest.raises(SceneLoadError, match=r"lines\.obj: contains no triangle geometry"):
@@ -250,8 +261,11 @@ def test_mesh_without_any_known_name_is_a_no_labels_error(tmp_path):
     scene.add_geometry(trimesh.creation.box(), node_name="node_0", geom_name="geometry_0")
     path = tmp_path / "anon.glb"
     scene.export(path)
-    with pytest.raises(SceneLoadError, match=r"anon\.glb: has no labels: none of its 1 node names matched"):
-        load_scene_file(path)
+    with pytest.raises(
+        SceneLoadError, match=r"anon\.glb: has no labels: none of its 1 node names matched"
+    ) as err:
+        load_scene_file(path, options={"unlabelled": "error"})
+    assert err.value.reason == "unlabelled"
 
 
 def test_own_glb_with_sidecar_goes_through_load_scene(tmp_path):

@@ -8,7 +8,7 @@ import numpy as np
 
 from gpocc_env.scenes.io import Z_UP_TO_Y_UP, _rotated
 from gpocc_env.scenes.loaders.common import AxisOptions
-from gpocc_env.scenes.loaders.ply_loader import _face_labels
+from gpocc_env.scenes.loaders.scans.common import majority_of_three as _face_labels
 from gpocc_env.scenes.procedural.freespace import CELL, room_is_walkable
 from gpocc_env.scenes.procedural.layout import Rect
 from gpocc_env.scenes.procedural.primitives import box, cylinder
