@@ -18,11 +18,14 @@ import logging
 import math
 import weakref
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from scipy import ndimage
 
+from gpocc_env.agent.band_raster import band_obstacles
 from gpocc_env.agent.config import AgentConfig
+from gpocc_env.agent.nav_cache import nav_get, nav_put, navigation_key
 from gpocc_env.core.limits import check_raster_cells
 from gpocc_env.scenes.scene import SemanticScene
 
@@ -201,7 +204,8 @@ def _rasterize_convex_xy(
         if length < 1e-9:
             continue
         normal = np.array([-edge[1], edge[0]]) / length  # left normal
-        side = (centers - a) @ normal  # signed distance, > 0 on the left
+        d = centers - a
+        side = d[..., 0] * normal[0] + d[..., 1] * normal[1]  # signed distance, > 0 on the left
         inside_ccw &= side >= -tol
         inside_cw &= side <= tol
     obstacles[lo[0] : hi[0], lo[1] : hi[1]] |= inside_ccw | inside_cw
@@ -213,14 +217,43 @@ def _floor_mask(scene: SemanticScene, origin: np.ndarray, shape: tuple[int, int]
     return scene.contains_xy(centers).reshape(shape)
 
 
+def _raster_frame(
+    scene: SemanticScene, agent: AgentConfig, pad_m: float
+) -> tuple[np.ndarray, tuple[int, int]]:
+    """``(origin [2] world, shape)`` of the collision raster over the scene's bounds plus ``pad_m``."""
+    cell = agent.collision_cell
+    bounds = scene.bounds
+    origin = np.floor((bounds[0, :2] - pad_m) / cell) * cell
+    counts = np.ceil((bounds[1, :2] + pad_m - origin) / cell)
+    check_raster_cells(counts.tolist(), cell, "obstacle_raster: the collision raster", "collision_cell")
+    return origin, (int(counts[0]), int(counts[1]))
+
+
 def obstacle_raster(
     scene: SemanticScene, agent: AgentConfig, pad_m: float = 0.5
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rasterise the scene's geometry in the agent's height band (see the module docstring).
 
+    Vectorised over triangles (:func:`gpocc_env.agent.band_raster.band_obstacles`); the same cells as
+    :func:`obstacle_raster_reference`.
+
     Returns:
         ``(obstacles [NX, NY] bool, floor [NX, NY] bool, origin [2] world)``.
     """
+    cell = agent.collision_cell
+    origin, shape = _raster_frame(scene, agent, pad_m)
+    obstacles = np.zeros(shape, dtype=bool)
+    z0, z1 = scene.floor_z + agent.step_height, scene.floor_z + agent.height
+    for part in scene.parts:
+        band_obstacles(np.asarray(part.mesh.triangles, dtype=np.float64), z0, z1, obstacles, origin, cell)
+    floor = _floor_mask(scene, origin, shape, cell)
+    return obstacles | ~floor, floor, origin
+
+
+def obstacle_raster_reference(
+    scene: SemanticScene, agent: AgentConfig, pad_m: float = 0.5
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Slow reference of :func:`obstacle_raster`: one triangle at a time, clipped and rasterised in Python."""
     cell = agent.collision_cell
     z0 = scene.floor_z + agent.step_height
     z1 = scene.floor_z + agent.height
@@ -241,10 +274,38 @@ def obstacle_raster(
     return obstacles | ~floor, floor, origin
 
 
-def build_navigation_grid(scene: SemanticScene, agent: AgentConfig) -> NavigationGrid:
-    """The agent's configuration space in ``scene`` (uncached; see :func:`navigation_grid`)."""
-    obstacles, _, origin = obstacle_raster(scene, agent)
+def build_navigation_grid(
+    scene: SemanticScene, agent: AgentConfig, disk_cache: bool = False, cache_dir: Path | None = None
+) -> NavigationGrid:
+    """The agent's configuration space in ``scene`` (not cached in memory; see :func:`navigation_grid`).
+
+    Args:
+        scene: The scene.
+        agent: The agent's body.
+        disk_cache: Read / write the on-disk cache (:mod:`gpocc_env.agent.nav_cache`).
+        cache_dir: Its root; default :func:`gpocc_env.voxels.cache.default_cache_dir`.
+    """
     cell = agent.collision_cell
+    key = ""
+    if disk_cache:
+        from gpocc_env.voxels.cache import default_cache_dir
+
+        root = Path(cache_dir) if cache_dir is not None else default_cache_dir()
+        key = navigation_key(scene, agent)
+        hit = nav_get(root, key)
+        if hit is not None:
+            for arr in hit.values():
+                arr.setflags(write=False)
+            return NavigationGrid(
+                hit["origin"],
+                cell,
+                hit["obstacles"],
+                hit["clearance"],
+                hit["free"],
+                hit["reachable"],
+                agent.radius,
+            )
+    obstacles, _, origin = obstacle_raster(scene, agent)
     # Distance between cell centres minus half a cell: the clearance to the obstacle cell's edge.
     clearance = (ndimage.distance_transform_edt(~obstacles) * cell - 0.5 * cell).astype(np.float32)
     clearance = np.maximum(clearance, 0.0)
@@ -257,6 +318,9 @@ def build_navigation_grid(scene: SemanticScene, agent: AgentConfig) -> Navigatio
         reachable = labels == (int(np.argmax(sizes)) + 1)
     for arr in (origin, obstacles, clearance, free, reachable):
         arr.setflags(write=False)
+    if disk_cache:
+        arrays = {"origin": origin, "obstacles": obstacles, "clearance": clearance, "free": free}
+        nav_put(root, key, {**arrays, "reachable": reachable})
     logger.debug(
         "navigation grid for %s: %s cells, %.1f m^2 reachable",
         scene.name,
@@ -269,13 +333,14 @@ def build_navigation_grid(scene: SemanticScene, agent: AgentConfig) -> Navigatio
 _CACHE: dict[tuple[int, AgentConfig], tuple[weakref.ref, NavigationGrid]] = {}
 
 
-def navigation_grid(scene: SemanticScene, agent: AgentConfig) -> NavigationGrid:
-    """:func:`build_navigation_grid`, cached per (scene object, agent config) while the scene is alive."""
+def navigation_grid(scene: SemanticScene, agent: AgentConfig, disk_cache: bool = True) -> NavigationGrid:
+    """:func:`build_navigation_grid`, cached per (scene object, agent config) while the scene is alive,
+    and on disk (a new process, or a scene loaded again, reads it back)."""
     key = (id(scene), agent)
     hit = _CACHE.get(key)
     if hit is not None and hit[0]() is scene:
         return hit[1]
-    grid = build_navigation_grid(scene, agent)
+    grid = build_navigation_grid(scene, agent, disk_cache=disk_cache)
     _CACHE[key] = (weakref.ref(scene), grid)
     # The entry goes when its scene does (not at some later miss): a closed env's rasters are freed.
     weakref.finalize(scene, _CACHE.pop, key, None)

@@ -43,15 +43,20 @@ def chunk_triangle_soup(positions: np.ndarray, tile_m: float) -> ChunkedSoup:  #
     if len(tri) == 0:
         empty = np.zeros(0, dtype=np.int32)
         return ChunkedSoup(np.zeros(0, np.int64), empty, empty, np.zeros((0, 3)), np.zeros((0, 3)))
-    cell = np.floor(tri.mean(axis=1)[:, :2] / tile_m).astype(np.int64)  # [T, 2]
-    _, key = np.unique(cell, axis=0, return_inverse=True)
-    key = key.reshape(-1)
-    tri_order = np.argsort(key, kind="stable")
-    counts = np.bincount(key)  # triangles per chunk, chunks in key order
-    starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-    sorted_tri = tri[tri_order]
-    lo = np.minimum.reduceat(sorted_tri.min(axis=1), starts, axis=0)
-    hi = np.maximum.reduceat(sorted_tri.max(axis=1), starts, axis=0)
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]  # elementwise: numpy reductions over an axis of 3 are slow
+    cell = np.floor(((a[:, :2] + b[:, :2] + c[:, :2]) / 3.0) / tile_m).astype(np.int64)  # [T, 2]
+    # One int per cell, in the lexicographic order of (x cell, y cell): the same chunk order as
+    # ``np.unique(cell, axis=0)``, without its slow row-wise sort on large scans.
+    cell -= cell.min(axis=0)
+    flat = cell[:, 0] * (int(cell[:, 1].max()) + 1) + cell[:, 1]
+    tri_order = np.argsort(flat, kind="stable")  # one sort: chunks in key order, triangles in file order
+    sorted_key = flat[tri_order]
+    starts = np.concatenate([[0], np.flatnonzero(np.diff(sorted_key)) + 1])
+    counts = np.diff(np.append(starts, len(tri)))  # triangles per chunk
+    tri_lo = np.minimum(np.minimum(a, b), c)[tri_order]
+    tri_hi = np.maximum(np.maximum(a, b), c)[tri_order]
+    lo = np.minimum.reduceat(tri_lo, starts, axis=0)
+    hi = np.maximum.reduceat(tri_hi, starts, axis=0)
     order = (tri_order[:, None] * 3 + np.arange(3)).reshape(-1)
     return ChunkedSoup(order, (3 * starts).astype(np.int32), (3 * counts).astype(np.int32), lo, hi)
 

@@ -2,7 +2,8 @@
 
 - Surface (:func:`surface_voxels`): the voxels a triangle overlaps, exactly (separating-axis
   triangle-box test), on candidates found by sampling the triangle on a barycentric lattice of at
-  most one voxel spacing and taking the 27-neighbourhood of the sampled voxels.
+  most one voxel spacing and taking the 27-neighbourhood of the sampled voxels; a triangle whose
+  bounding box spans at most :data:`SMALL_BOX_VOXELS` voxels (a scan's) takes that box instead.
 - Solid (:func:`filled_voxels`): voxels whose centre is inside the mesh, by ray parity along +z
   through each column of voxel centres (exact for watertight meshes), plus the surface voxels.
 
@@ -26,6 +27,7 @@ logger = logging.getLogger(__name__)
 
 FACE_EPS: float = 1e-6  # voxel units; ties on a voxel face go to the upper voxel
 _RAY_JITTER = np.array([3.1e-7, 1.7e-7])  # voxel units; keeps parity rays off shared mesh edges
+SMALL_BOX_VOXELS = 27  # triangles whose bounding box spans at most this many voxels skip the lattice
 
 
 def _check_axis_aligned(grid: VoxelGridSpec) -> None:
@@ -140,12 +142,19 @@ def surface_voxels(
             f"{grid.voxel_size} m) exceeds the limit of {MAX_TRIANGLE_EDGE_VOXELS} voxels: a stray vertex? "
             "check units"
         )
+    # Small triangles (a scan's, a few cm): the voxels of their bounding box are the candidates.
+    lo = np.floor(g.min(axis=1)).astype(np.int64)
+    ext = np.floor(g.max(axis=1)).astype(np.int64) - lo + 1
+    small = np.prod(ext, axis=1) <= SMALL_BOX_VOXELS
+    found = [_small_triangle_voxels(g[small], lo[small], ext[small], grid, max_candidates_per_chunk)]
+    g, edges = g[~small], edges[~small]
+    if len(g) == 0:
+        return np.unique(np.concatenate(found))
     # Lattice spacing <= 1 voxel: every point of the triangle is within one voxel of a sample, so
     # the 27-neighbourhood of the sampled voxels holds every voxel the triangle touches.
     n_sub = np.maximum(1, np.ceil(edges)).astype(np.int64)
     pad_shape = tuple(int(x) + 2 for x in shape)
     n_pad = int(np.prod(pad_shape))
-    found = [np.zeros(0, dtype=np.int64)]
     points_per_chunk = max(1, max_candidates_per_chunk // len(_NEIGHBOURS))
     blocks = ((n, b) for n in np.unique(n_sub) for b in _lattice_blocks(int(n), points_per_chunk))
     for n, bary in blocks:  # bary: [P, 2], one block of the lattice of the triangles with n_sub == n
@@ -173,6 +182,47 @@ def surface_voxels(
             # Shrink the cube by a hair so that touching a face (after the nudge) is not overlap.
             hit = triangle_box_overlap(tc[ctid] - centres[:, None, :], 0.5 - 0.5 * FACE_EPS)
             found.append(flat[hit])
+    return np.unique(np.concatenate(found))
+
+
+def _small_triangle_voxels(
+    g: np.ndarray,  # [T, 3, 3] triangles, grid units (nudged by FACE_EPS)
+    lo: np.ndarray,  # [T, 3] first voxel of each triangle's bounding box
+    ext: np.ndarray,  # [T, 3] voxels of the bounding box along each axis
+    grid: VoxelGridSpec,
+    max_candidates_per_chunk: int,
+) -> np.ndarray:
+    """Flat indices of the voxels the triangles overlap, testing every voxel of each bounding box.
+
+    Every voxel a triangle overlaps lies in its bounding box, so this is exact; it is the fast path
+    for the many small triangles of a scan (no lattice, no de-duplication of candidates per triangle).
+    """
+    if len(g) == 0:
+        return np.zeros(0, dtype=np.int64)
+    shape = np.asarray(grid.shape)
+    counts = np.prod(ext, axis=1)
+    per_chunk = max(1, max_candidates_per_chunk // SMALL_BOX_VOXELS)
+    found = []
+    for s in range(0, len(g), per_chunk):
+        tc, lc, ec, cc = (
+            g[s : s + per_chunk],
+            lo[s : s + per_chunk],
+            ext[s : s + per_chunk],
+            counts[s : s + per_chunk],
+        )
+        owner = np.repeat(np.arange(len(tc)), cc)
+        local = np.arange(cc.sum()) - np.repeat(np.cumsum(cc) - cc, cc)
+        e = ec[owner]
+        d = np.stack([local // (e[:, 1] * e[:, 2]), (local // e[:, 2]) % e[:, 1], local % e[:, 2]], axis=1)
+        cand = lc[owner] + d
+        inside = np.all((cand >= 0) & (cand < shape), axis=1)
+        owner, cand = owner[inside], cand[inside]
+        centres = cand + 0.5
+        nrm = np.cross(tc[:, 1] - tc[:, 0], tc[:, 2] - tc[:, 0])[owner]
+        near = np.abs((nrm * (centres - tc[owner, 0])).sum(axis=1)) <= 0.5 * np.abs(nrm).sum(axis=1)
+        owner, cand, centres = owner[near], cand[near], centres[near]
+        hit = triangle_box_overlap(tc[owner] - centres[:, None, :], 0.5 - 0.5 * FACE_EPS)
+        found.append(np.ravel_multi_index(cand[hit].T, grid.shape))
     return np.unique(np.concatenate(found))
 
 

@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 from gpocc_env.agent import AgentConfig, build_navigation_grid, navigation_grid
-from gpocc_env.agent.collision import obstacle_raster
+from gpocc_env.agent.band_raster import clip_to_band
+from gpocc_env.agent.collision import _clip_polygon_z, obstacle_raster, obstacle_raster_reference
+from gpocc_env.scenes import ScenePart, SemanticScene
 from tests.gpocc_env.agent.fake_scenes import box_room
 
 AGENT = AgentConfig()
@@ -53,6 +55,41 @@ def test_obstacle_raster_matches_reference_footprints():
     ref = _reference_obstacles(origin, obstacles.shape, 0.05, boxes) | ~floor
     # The clipped-triangle raster marks within half a diagonal of each triangle; for boxes that equals the footprint test.
     assert np.array_equal(obstacles, ref)
+
+
+def _random_scene(seed: int) -> SemanticScene:
+    """A room plus a soup of random triangles crossing the height band in every way (tilted, vertical, clipped)."""
+    import trimesh
+
+    rng = np.random.default_rng(seed)
+    room = box_room(size=(3.0, 2.5), divider=True)
+    centres = rng.uniform([0.2, 0.2, -0.3], [2.8, 2.3, 1.9], size=(300, 1, 3))
+    tris = centres + rng.normal(scale=0.25, size=(300, 3, 3))
+    tris[:40, :, 2] = tris[:40, :1, 2]  # horizontal ones
+    tris[40:60, 1] = tris[40:60, 0] + [0, 0, 0.5]  # vertical slivers
+    soup = trimesh.Trimesh(tris.reshape(-1, 3), np.arange(900).reshape(-1, 3), process=False)
+    return SemanticScene([*room.parts, ScenePart(soup, 11, 99, "shell", "soup")], room.floor_polygons)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_vectorised_obstacle_raster_equals_the_per_triangle_reference(seed):
+    scene = _random_scene(seed)
+    agent = AgentConfig(collision_cell=0.04)
+    fast, floor, origin = obstacle_raster(scene, agent)
+    slow, floor_ref, origin_ref = obstacle_raster_reference(scene, agent)
+    assert np.array_equal(origin, origin_ref) and np.array_equal(floor, floor_ref)
+    assert fast.sum() > (~floor).sum() + 100  # the soup marks cells
+    assert np.array_equal(fast, slow)
+
+
+def test_vectorised_band_clip_equals_the_scalar_clip():
+    rng = np.random.default_rng(3)
+    tris = rng.uniform(-1, 2.5, size=(500, 3, 3))
+    poly, count = clip_to_band(tris, 0.1, 1.5)
+    for t, p, n in zip(tris, poly, count, strict=True):
+        ref = _clip_polygon_z(_clip_polygon_z(t, 0.1, keep_above=True), 1.5, keep_above=False)
+        assert n == len(ref)
+        np.testing.assert_array_equal(p[:n], ref)
 
 
 def test_clearance_matches_brute_force(nav):
@@ -114,3 +151,23 @@ def test_start_sampling_is_seeded_and_free(nav):
 def test_navigation_grid_is_cached_per_scene(room):
     assert navigation_grid(room, AGENT) is navigation_grid(room, AGENT)
     assert navigation_grid(room, AgentConfig(radius=0.25)) is not navigation_grid(room, AGENT)
+
+
+def test_navigation_grid_disk_cache_reads_back_the_same_grid(tmp_path, monkeypatch):
+    import gpocc_env.agent.collision as collision
+
+    agent = AgentConfig(collision_cell=0.05)
+    built = build_navigation_grid(box_room(divider=True), agent, disk_cache=True, cache_dir=tmp_path)
+    assert len(list((tmp_path / "navigation").glob("*.npz"))) == 1
+
+    def no_raster(*args, **kwargs):
+        raise AssertionError("the cached grid should have been read")
+
+    monkeypatch.setattr(collision, "obstacle_raster", no_raster)
+    again = build_navigation_grid(box_room(divider=True), agent, disk_cache=True, cache_dir=tmp_path)
+    for name in ("origin", "obstacles", "clearance", "free", "reachable"):
+        assert np.array_equal(getattr(built, name), getattr(again, name))
+    with pytest.raises(AssertionError, match="should have been read"):  # another agent is another entry
+        build_navigation_grid(
+            box_room(divider=True), AgentConfig(collision_cell=0.04), disk_cache=True, cache_dir=tmp_path
+        )

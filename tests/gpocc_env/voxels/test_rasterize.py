@@ -121,3 +121,19 @@ def test_open_solid_falls_back_to_its_convex_hull(caplog):
         n_open = len(filled_voxels(open_box, grid, name="lidless"))
     assert "lidless" in caplog.text
     assert n_open == len(filled_voxels(box, grid))
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_small_triangles_bounding_box_path_matches_reference_and_lattice(seed, monkeypatch):
+    import gpocc_env.voxels.rasterize as rasterize
+
+    rng = np.random.default_rng(seed)
+    grid = VoxelGridSpec.around_bounds(np.array([[0.0, 0.0, 0.0], [0.8, 0.8, 0.8]]), VS, pad=1)
+    centres = rng.uniform(0.05, 0.75, (60, 1, 3))
+    verts = (centres + rng.normal(scale=0.04, size=(60, 3, 3))).reshape(-1, 3)
+    verts[:30] = np.round(verts[:30] / VS) * VS  # corners on voxel corners / faces (the tie rule)
+    faces = np.arange(len(verts)).reshape(-1, 3)
+    fast = surface_voxels(verts, faces, grid)
+    np.testing.assert_array_equal(fast, surface_voxels_reference(verts, faces, grid))
+    monkeypatch.setattr(rasterize, "SMALL_BOX_VOXELS", 0)  # every triangle through the lattice
+    np.testing.assert_array_equal(fast, surface_voxels(verts, faces, grid))
