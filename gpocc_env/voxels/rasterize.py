@@ -86,6 +86,11 @@ def _max3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.maximum(np.maximum(a, b), c)
 
 
+def _sum3(x: np.ndarray) -> np.ndarray:  # x: [N, 3]
+    """``x.sum(axis=1)`` with the same rounding (numpy adds 3 values left to right), without its slow reduction."""
+    return (x[:, 0] + x[:, 1]) + x[:, 2]
+
+
 def triangle_box_overlap(
     tri: np.ndarray,  # [N, 3, 3] triangle corners, grid units, relative to the box centre
     half: float,
@@ -99,10 +104,11 @@ def triangle_box_overlap(
     v0, v1, v2 = tri[:, 0], tri[:, 1], tri[:, 2]
     lo = _min3(v0, v1, v2)
     hi = _max3(v0, v1, v2)
-    ok = np.all((lo <= half) & (hi >= -half), axis=1)
+    inside = (lo <= half) & (hi >= -half)
+    ok = inside[:, 0] & inside[:, 1] & inside[:, 2]
     e = (v1 - v0, v2 - v1, v0 - v2)
     n = np.cross(e[0], e[1])
-    ok &= np.abs((n * v0).sum(axis=1)) <= half * np.abs(n).sum(axis=1)
+    ok &= np.abs(_sum3(n * v0)) <= half * _sum3(np.abs(n))
     # Edge axes a_k x e_j; with (x, y, z) the components of e_j: a_x x e = (0, -z, y), a_y x e = (z, 0, -x),
     # a_z x e = (-y, x, 0). Projections of the corners onto each axis use two components only.
     for ej in e:
@@ -131,10 +137,12 @@ def surface_voxels(
     g = (tri - grid.origin) / grid.voxel_size + FACE_EPS
     shape = np.asarray(grid.shape)
     # Triangles wholly outside the grid touch none of its voxels (and a far one would cost the most).
-    g = g[np.all((g.max(axis=1) >= -1) & (g.min(axis=1) <= shape + 1), axis=1)]
+    near_grid = (_max3(g[:, 0], g[:, 1], g[:, 2]) >= -1) & (_min3(g[:, 0], g[:, 1], g[:, 2]) <= shape + 1)
+    g = g[near_grid[:, 0] & near_grid[:, 1] & near_grid[:, 2]]
     if len(g) == 0:
         return np.zeros(0, dtype=np.int64)
-    edges = np.linalg.norm(g[:, [1, 2, 0]] - g, axis=-1).max(axis=1)
+    e = np.linalg.norm(g[:, [1, 2, 0]] - g, axis=-1)  # [T, 3] edge lengths
+    edges = _max3(e[:, 0], e[:, 1], e[:, 2])
     longest = float(edges.max())
     if not np.isfinite(longest) or longest > MAX_TRIANGLE_EDGE_VOXELS:
         raise ValueError(
@@ -143,9 +151,9 @@ def surface_voxels(
             "check units"
         )
     # Small triangles (a scan's, a few cm): the voxels of their bounding box are the candidates.
-    lo = np.floor(g.min(axis=1)).astype(np.int64)
-    ext = np.floor(g.max(axis=1)).astype(np.int64) - lo + 1
-    small = np.prod(ext, axis=1) <= SMALL_BOX_VOXELS
+    lo = np.floor(_min3(g[:, 0], g[:, 1], g[:, 2])).astype(np.int64)
+    ext = np.floor(_max3(g[:, 0], g[:, 1], g[:, 2])).astype(np.int64) - lo + 1
+    small = ext[:, 0] * ext[:, 1] * ext[:, 2] <= SMALL_BOX_VOXELS
     found = [_small_triangle_voxels(g[small], lo[small], ext[small], grid, max_candidates_per_chunk)]
     g, edges = g[~small], edges[~small]
     if len(g) == 0:
@@ -200,7 +208,7 @@ def _small_triangle_voxels(
     if len(g) == 0:
         return np.zeros(0, dtype=np.int64)
     shape = np.asarray(grid.shape)
-    counts = np.prod(ext, axis=1)
+    counts = ext[:, 0] * ext[:, 1] * ext[:, 2]
     per_chunk = max(1, max_candidates_per_chunk // SMALL_BOX_VOXELS)
     found = []
     for s in range(0, len(g), per_chunk):
@@ -215,11 +223,12 @@ def _small_triangle_voxels(
         e = ec[owner]
         d = np.stack([local // (e[:, 1] * e[:, 2]), (local // e[:, 2]) % e[:, 1], local % e[:, 2]], axis=1)
         cand = lc[owner] + d
-        inside = np.all((cand >= 0) & (cand < shape), axis=1)
+        ok = (cand >= 0) & (cand < shape)
+        inside = ok[:, 0] & ok[:, 1] & ok[:, 2]
         owner, cand = owner[inside], cand[inside]
         centres = cand + 0.5
         nrm = np.cross(tc[:, 1] - tc[:, 0], tc[:, 2] - tc[:, 0])[owner]
-        near = np.abs((nrm * (centres - tc[owner, 0])).sum(axis=1)) <= 0.5 * np.abs(nrm).sum(axis=1)
+        near = np.abs(_sum3(nrm * (centres - tc[owner, 0]))) <= 0.5 * _sum3(np.abs(nrm))
         owner, cand, centres = owner[near], cand[near], centres[near]
         hit = triangle_box_overlap(tc[owner] - centres[:, None, :], 0.5 - 0.5 * FACE_EPS)
         found.append(np.ravel_multi_index(cand[hit].T, grid.shape))
