@@ -4,6 +4,9 @@ Example::
 
     python -m perception.evaluation.cli --data /work/gpocc_data/val --out benchmarks/results/perception_eval \
         --checkpoint gpocc_pp=assets/checkpoints/gpocc_pp.pt --checkpoint gpocc=assets/checkpoints/gpocc.pt
+    # the paper's EmbodiedOcc-ScanNet val scenes (imported once into our format)
+    python -m perception.evaluation.cli --data /data/scene_occ --data-format embodiedocc --phase val \
+        --out runs/eval_eo --checkpoint gpocc_pp=assets/checkpoints/gpocc_pp.pt
     # one report from evaluations run in parallel processes (same data and settings)
     python -m perception.evaluation.cli --merge OUT_DIR RUN_DIR_1 RUN_DIR_2 ...
 """
@@ -17,6 +20,7 @@ import sys
 from pathlib import Path
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from perception.data.paper import resolve_data_dir
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
 from perception.evaluation.run import (
@@ -48,6 +52,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--data", required=True, help="evaluation data set folder (e.g. the val split)")
     p.add_argument("--out", required=True, help="output folder (results.md, results.json)")
+    p.add_argument(
+        "--data-format",
+        default="auto",
+        choices=["auto", "gpocc", "occscannet", "embodiedocc"],
+        help="layout of --data: ours (a manifest.json), Occ-ScanNet or EmbodiedOcc-ScanNet (imported into "
+        "our format first, once); auto detects it",
+    )
+    p.add_argument("--phase", default="val", help="split list of a paper layout to read (default: val)")
+    p.add_argument(
+        "--converted-data",
+        default=None,
+        help="where a paper layout is imported (default: <data>/gpocc_import_<phase>)",
+    )
     p.add_argument(
         "--checkpoint",
         action="append",
@@ -136,6 +153,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _evaluate(args: argparse.Namespace, pairs: list[tuple[str, str]]) -> None:
+    args.data = resolve_data_dir(args.data, args.data_format, args.phase, args.converted_data)
     roles = [r for r, _ in pairs]
     pruning_ablation = (
         None

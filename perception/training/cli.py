@@ -14,6 +14,8 @@ Examples::
     # the same on 2 processes (gloo on CPU, nccl on GPUs)
     torchrun --nproc_per_node 2 -m perception.training.cli --data ... --out ... --preset gpocc_pp
     # resume after an interruption: run the same command again (``--no-resume`` starts over)
+    # on the paper's EmbodiedOcc-ScanNet (or Occ-ScanNet) folder, imported once into our format
+    python -m perception.training.cli --data /data/scene_occ --data-format embodiedocc --out runs/eo --preset gpocc_pp
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import json
 import logging
 
 from gpocc_env.core.cli import add_debug_flag, json_object_arg, run_cli
+from perception.data.paper import resolve_data_dir
 from perception.losses import LossConfig
 from perception.models import PRESETS
 from perception.training.config import TrainConfig
@@ -34,6 +37,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m perception.training.cli", description=__doc__.split("\n")[0])
     p.add_argument("--data", required=True, help="training data set folder (perception.data manifest)")
     p.add_argument("--out", required=True, help="run folder (train_state.pt, model.pt, tb/)")
+    p.add_argument(
+        "--data-format",
+        default="auto",
+        choices=["auto", "gpocc", "occscannet", "embodiedocc"],
+        help="layout of --data: ours (a manifest.json), Occ-ScanNet or EmbodiedOcc-ScanNet (imported into "
+        "our format first, once); auto detects it",
+    )
+    p.add_argument("--phase", default="train", help="split list of a paper layout to read (default: train)")
+    p.add_argument(
+        "--converted-data",
+        default=None,
+        help="where a paper layout is imported (default: <data>/gpocc_import_<phase>)",
+    )
     p.add_argument("--preset", default=d.preset, choices=PRESETS)
     p.add_argument(
         "--model", default=None, help="JSON object of GPOccConfig overrides, e.g. '{\"num_anchors\": 8}'"
@@ -129,6 +145,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
 
     def run() -> None:
+        args.data = resolve_data_dir(args.data, args.data_format, args.phase, args.converted_data)
         path = train(config_from_args(args))
         print(f"model checkpoint: {path}")
 
