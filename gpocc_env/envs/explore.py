@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
@@ -135,7 +136,10 @@ class ExploreEnv(gym.Env):
       before its first tagged release the oracle's per-voxel class changed from "latest hit" to the
       voxelizer's priority rule, and frames are traced on the GL side by default; ``depth`` left the
       default keys (float32 metres is no image for SB3's checker and policies; ask for it by name);
-      with ``mapper="gpocc"`` the scores of every step come from the running occupancy field.
+      with ``mapper="gpocc"`` the scores of every step come from the running occupancy field;
+      ``scene_options`` (and the reset option of that name) carry the scene loader's options, and a
+      scene file that cannot be loaded raises ``SceneLoadError`` (missing, unreadable, unlabelled,
+      implausible) instead of a plain ``ValueError``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -307,8 +311,12 @@ class ExploreEnv(gym.Env):
         from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
 
         cfg = self.config
-        self._gt = scene_ground_truth(scene, cfg.voxel_size)
-        self._nav = navigation_grid(scene, cfg.agent)
+        # The navigation grid and the voxel ground truth are independent numpy work of seconds on a
+        # large scan (when neither cache holds them): build them side by side.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpocc-nav") as pool:
+            nav = pool.submit(navigation_grid, scene, cfg.agent)
+            self._gt = scene_ground_truth(scene, cfg.voxel_size)
+            self._nav = nav.result()
         self._scored_observed = RunningConfusion(self._gt.labels)
         self._scored_scene = RunningConfusion(self._gt.labels)
         self._unbind_trace()

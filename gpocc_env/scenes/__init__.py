@@ -2,13 +2,13 @@
 
 Entry points: :func:`generate_scene` / :func:`scene_for_split` (procedural, seeded), :func:`save_scene`
 / :func:`load_scene` (GLB + JSON sidecar), :func:`load_scene_file` (GLB / glTF / OBJ / PLY made
-elsewhere), :func:`load_bundled_scene` (``assets/scenes``) and :func:`resolve_scene` (any of these).
+elsewhere, and the ScanNet, Replica, HM3D-Semantics and Matterport3D layouts; :class:`SceneLoadOptions`), :func:`load_bundled_scene` (``assets/scenes``) and :func:`resolve_scene` (any of these).
 """
 
 from gpocc_env.scenes.bundled import list_bundled_scenes, load_bundled_scene
 from gpocc_env.scenes.errors import SceneLoadError
 from gpocc_env.scenes.io import load_scene, save_scene
-from gpocc_env.scenes.loaders import NameRules, load_scene_file
+from gpocc_env.scenes.loaders import NameRules, SceneLoadOptions, load_scene_file
 from gpocc_env.scenes.procedural import SPLITS, GeneratorConfig, generate_scene, scene_for_split
 from gpocc_env.scenes.resolve import check_scene_spec, resolve_scene
 from gpocc_env.scenes.scene import PartKind, ScenePart, SemanticScene
@@ -19,6 +19,7 @@ __all__ = [
     "NameRules",
     "PartKind",
     "SceneLoadError",
+    "SceneLoadOptions",
     "ScenePart",
     "SemanticScene",
     "check_scene_spec",

@@ -3,7 +3,9 @@
 Each mesh node becomes one part, its node transform baked into the vertices. Its class is the
 first of its node name, its geometry name and its ancestors' names (nearest first) that a
 :class:`NameRules` rule matches, so ``Table/leg_1`` is a table. Parts sharing the nearest matching
-node (the legs under ``Table``) share an instance id.
+node (the legs under ``Table``) share an instance id. A mesh named after a room's shell
+(``RoomShell``, ``Structure``: :data:`STRUCTURE_WORDS`) that no rule matches holds floor, walls and
+ceiling at once: its faces are classified by their normals and heights.
 """
 
 from __future__ import annotations
@@ -15,15 +17,20 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from gpocc_env.core.classes import ClassId
 from gpocc_env.scenes.errors import SceneLoadError
 from gpocc_env.scenes.loaders.checks import check_plausible_size
 from gpocc_env.scenes.loaders.common import AxisOptions, check_file, floor_region, kind_for
-from gpocc_env.scenes.loaders.name_rules import NameRules
+from gpocc_env.scenes.loaders.name_rules import NameRules, name_words
+from gpocc_env.scenes.loaders.scans.build import submesh
+from gpocc_env.scenes.loaders.scans.geometry import classify_by_geometry
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
 
 logger = logging.getLogger(__name__)
 
 MESH_SUFFIXES = (".glb", ".gltf", ".obj")
+# Names of a room's shell (floor, walls and ceiling in one mesh), classified by geometry.
+STRUCTURE_WORDS = ("shell", "structure", "interior", "architecture", "envelope", "room", "building")
 
 
 def _read(path: Path) -> trimesh.Scene:
@@ -35,6 +42,31 @@ def _read(path: Path) -> trimesh.Scene:
             f"{path}: cannot read the file as {path.suffix[1:].upper()} ({type(err).__name__}: {err})",
             "unreadable",
         ) from err
+
+
+def is_structure_name(name: str) -> bool:
+    """A name of a room's shell (``RoomShell``, ``Structure``, ``Interior``, ``Room_01``): one mesh holding
+    floor, walls and ceiling, whose faces are classified by geometry instead of by the name."""
+    words = name_words(name)
+    return any(f" {k} " in words for k in STRUCTURE_WORDS)
+
+
+def structure_parts(mesh: trimesh.Trimesh, instance: int, node: str) -> list[ScenePart]:
+    """The parts of a room-shell mesh: floor, wall and ceiling faces by normals and heights
+    (:func:`~gpocc_env.scenes.loaders.scans.geometry.classify_by_geometry`), the rest objects."""
+
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    classes, _ = classify_by_geometry(vertices, faces)
+    colors = None
+    if mesh.visual.kind == "vertex":
+        colors = np.asarray(mesh.visual.vertex_colors)
+    parts = []
+    for class_id in np.unique(classes):
+        sub = submesh(vertices, faces, colors, np.flatnonzero(classes == class_id))
+        name = f"{node}/{ClassId(int(class_id)).name.lower()}"
+        parts.append(ScenePart(sub, int(class_id), instance, kind_for(int(class_id), sub), name))
+    return parts
 
 
 def _ancestors(scene: trimesh.Scene, node: str) -> list[str]:
@@ -81,6 +113,13 @@ def load_mesh_scene(
             if class_id is not None:
                 owner = name
                 break
+        if class_id is None and any(
+            is_structure_name(n) for n in [node, geom_name, *_ancestors(scene, node)]
+        ):
+            matched += 1
+            instance = instances.setdefault(owner, len(instances) + 1)
+            parts += structure_parts(mesh, instance, node)
+            continue
         if class_id is None:
             unknown.append(node)
             class_id = rules.unknown_class()

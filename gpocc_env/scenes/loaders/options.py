@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from gpocc_env.core.config import check_known_keys, is_number
+from gpocc_env.core.config import is_number
 from gpocc_env.scenes.loaders.class_table import ClassTable
 from gpocc_env.scenes.loaders.name_rules import NameRules, UnknownPolicy
 
@@ -92,8 +92,10 @@ class SceneLoadOptions:
         if isinstance(data, SceneLoadOptions):
             return data
         data = dict(data or {})
-        data.pop("_table", None)
-        check_known_keys(cls, data)
+        known = sorted(f.name for f in fields(cls) if f.init)
+        unknown = sorted(set(data) - set(known))
+        if unknown:
+            raise ValueError(f"SceneLoadOptions.from_dict: unknown keys {unknown}; valid keys are {known}")
         return cls(**data)
 
     @property

@@ -114,3 +114,30 @@ def test_class_table_vocabularies_and_extension():
     assert wider.class_of_name("kitchen island") == ClassId.TABLE and wider.class_of_id("nyu40", 40) == 10
     with pytest.raises(ValueError, match="unknown vocabularies"):
         table.extended({"ade20k": {1: 2}})
+
+
+def test_a_room_shell_object_is_split_into_floor_walls_and_ceiling(tmp_path, room):
+    import trimesh
+
+    names = list(fx.KINDS)
+    shell = np.isin(room["kind"], [names.index(k) for k in ("floor", "ceiling", "wall")])
+    tri = fx.triangles(room["quads"][shell])
+    z_up = trimesh.Trimesh(room["vertices"], tri, process=False)
+    scene = trimesh.Scene()
+    scene.add_geometry(z_up, node_name="RoomShell", geom_name="RoomShell")  # OBJ keeps geometry names
+    scene.add_geometry(
+        trimesh.creation.box(bounds=[[1, 1, 0], [1.4, 1.4, 0.9]]), node_name="Chair", geom_name="Chair"
+    )
+    path = tmp_path / "room.obj"
+    scene.export(path)
+    loaded = load_scene_file(path, up_axis="z")
+    volumes = voxelize_scene(loaded, cache=False).class_volumes()
+    keep = shell | (room["kind"] == names.index("chair"))
+    subset = room | {
+        "quads": room["quads"][keep],
+        "kind": room["kind"][keep],
+        "instance": room["instance"][keep],
+    }
+    reference = voxelize_scene(fx.reference_scene(subset), cache=False).class_volumes()
+    assert volumes == pytest.approx(reference, abs=1e-9)
+    assert volumes["objects"] == 0.0 and volumes["chair"] > 0 and volumes["wall"] > 0
