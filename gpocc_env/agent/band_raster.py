@@ -35,9 +35,9 @@ def _clip(poly: np.ndarray, count: np.ndarray, z: float, keep_above: bool) -> tu
         s = poly[rows, np.maximum(prev, 0)]
         e_in = (e[:, 2] >= z) if keep_above else (e[:, 2] <= z)
         s_in = (s[:, 2] >= z) if keep_above else (s[:, 2] <= z)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide="ignore", invalid="ignore"):  # used only where the edge crosses z
             t = (z - s[:, 2]) / (e[:, 2] - s[:, 2])
-        cross = s + t[:, None] * (e - s)
+            cross = s + t[:, None] * (e - s)
         emit_cross = valid & (e_in != s_in)
         out[rows[emit_cross], out_count[emit_cross]] = cross[emit_cross]
         out_count += emit_cross

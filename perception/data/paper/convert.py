@@ -239,11 +239,18 @@ def resolve_data_dir(
     phase: str = "train",
     converted_dir: str | Path | None = None,
 ) -> str:
-    """Our data set folder for ``data_dir``: itself when it is ours, else its import under ``converted_dir``
+    """Our data set folder for ``data_dir``: itself when it is ours (or, with ``"auto"``, no layout at all:
+    the training / evaluation checks then say what is missing), else its import under ``converted_dir``
     (default ``<data_dir>/gpocc_import_<phase>``; reused when a complete import of the same source is there)."""
     if data_format not in DATA_FORMATS:
         raise ValueError(f"--data-format must be one of {DATA_FORMATS}, got {data_format!r}")
-    fmt = detect_data_format(data_dir) if data_format == "auto" else data_format
+    if data_format == "auto":
+        try:
+            fmt = detect_data_format(data_dir)
+        except DatasetError:  # not a paper layout either: the caller's own checks name what is wrong
+            return str(data_dir)
+    else:
+        fmt = data_format
     if fmt == "gpocc":
         return str(data_dir)
     target = Path(converted_dir) if converted_dir is not None else Path(data_dir) / f"gpocc_import_{phase}"
