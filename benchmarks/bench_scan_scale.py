@@ -13,7 +13,8 @@ few millimetres. Then, each in a fresh Python process (so that peak memory is th
    start-up and imports included, printed) and, after clearing every in-memory cache and loading
    the scan again, the reset of a new env in that running process (the figure held to the bar).
 
-Bars (the issue's): load <= 3 s and <= 1 GB peak; first reset <= 5 s; cached reset <= 0.5 s.
+A third process times the two big pieces of a first reset alone (ground-truth voxelisation, the
+collision raster). Bars (the issue's): load <= 3 s and <= 1 GB peak; first reset <= 5 s; cached reset <= 0.5 s.
 
 Usage:
     PYOPENGL_PLATFORM=egl OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_scan_scale.py [--faces 300000]
@@ -134,6 +135,17 @@ def _child(phase: str, path: str) -> dict:
     base_rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
     t0 = time.perf_counter()
     scene = load_scene_file(path)
+    if phase == "parts":  # the two big pieces of a first reset, alone and uncached
+        from gpocc_env.agent import AgentConfig
+        from gpocc_env.agent.collision import obstacle_raster
+        from gpocc_env.voxels.scene_grid import _voxelize, scene_grid_spec
+
+        t0 = time.perf_counter()
+        _voxelize(scene, scene_grid_spec(scene))
+        voxelize_s = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        obstacle_raster(scene, AgentConfig())
+        return {"voxelize_s": voxelize_s, "raster_s": time.perf_counter() - t0}
     out = {"load_s": time.perf_counter() - t0, "load_peak_gb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20,
            "rss_before_load_gb": base_rss, "faces": int(sum(len(p.mesh.faces) for p in scene.parts))}  # fmt: skip
     make = {"mapper": "oracle", "camera": {"width": 128, "height": 128}}
@@ -180,11 +192,11 @@ def main() -> int:
         env = {**os.environ, "GPOCC_CACHE": str(Path(tmp) / "cache"), "OMP_NUM_THREADS": "1"}
         env.setdefault("PYOPENGL_PLATFORM", "egl")
         results = {}
-        for phase in ("first", "cached"):
+        for phase in ("first", "cached", "parts"):
             run = subprocess.run([sys.executable, __file__, "--child", phase, str(path)], env=env,
                                  capture_output=True, text=True, check=True)  # fmt: skip
             results[phase] = json.loads(run.stdout.strip().splitlines()[-1])
-    first, cached = results["first"], results["cached"]
+    first, cached, parts = results["first"], results["cached"], results["parts"]
     figures = {"load_s": first["load_s"], "load_peak_gb": first["load_peak_gb"],
                "first_reset_s": first["first_reset_s"], "cached_reset_s": cached["warm_cached_reset_s"]}  # fmt: skip
     print(f"machine: {platform.machine()} {os.cpu_count()} cores, {platform.python_version()}")
@@ -198,6 +210,8 @@ def main() -> int:
           f"cached process's load {cached['load_s']:.2f} s; cached_reset_s is a running process's reset of the "
           f"reloaded scan, memory caches cleared; the first reset of a fresh process from the disk caches, GL "
           f"start-up included, took {cached['cached_reset_s']:.2f} s)")  # fmt: skip
+    print(f"(alone and uncached: ground-truth voxelisation {parts['voxelize_s']:.2f} s, collision raster "
+          f"{parts['raster_s']:.2f} s; a reset runs them side by side)")  # fmt: skip
     return 0
 
 
