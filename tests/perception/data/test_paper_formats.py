@@ -192,3 +192,17 @@ def test_occscannet_only_export_and_the_data_cli(tiny_dataset, tmp_path):
     assert (
         main(["import", "--data", str(tmp_path / "nothing"), "--out", str(tmp_path / "x")]) == 2
     )  # one-line error
+
+
+def test_training_cli_trains_on_the_layout(exported, tmp_path):
+    from perception.training.cli import main
+
+    status = main(
+        ["--data", str(exported), "--data-format", "embodiedocc", "--phase", "val",
+         "--converted-data", str(tmp_path / "imported"), "--out", str(tmp_path / "run"),
+         "--preset", "gpocc_no_ray_sampling",
+         "--model", '{"feature_dim": 16, "backbone_widths": [8, 8, 16, 16], "head_hidden": 16}',
+         "--monocular-steps", "2", "--warmup", "1", "--threads", "1", "--no-progress"]
+    )  # fmt: skip
+    assert status == 0 and (tmp_path / "run" / "model.pt").is_file()
+    assert read_manifest(tmp_path / "imported")["config"]["source_format"] == "embodiedocc"
