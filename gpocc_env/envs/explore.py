@@ -5,6 +5,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Mapping
+from concurrent.futures import ThreadPoolExecutor
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import gymnasium as gym
@@ -98,8 +99,9 @@ class ExploreEnv(gym.Env):
 
     ## Starting state
 
-    ``reset(seed=..., options={"scene": ..., "start_pose": (x, y, yaw[, pitch])})``. The scene is the
-    option's (a :class:`SemanticScene`, bundled name, file path or ``"split:index"``), else the env's
+    ``reset(seed=..., options={"scene": ..., "scene_options": {...}, "start_pose": (x, y, yaw[, pitch])})``.
+    The scene is the option's (a :class:`SemanticScene`, bundled name, file path or ``"split:index"``;
+    a file is read with ``scene_options``, else the env's ``scene_options``), else the env's
     fixed ``scene``, else a procedural scene drawn from ``split`` (``scene_pool=N``: among its first N,
     cached, for fast resets). The start pose is the option's
     (world metres / radians; must be navigable) or a uniform navigable cell of the largest connected
@@ -134,7 +136,10 @@ class ExploreEnv(gym.Env):
       before its first tagged release the oracle's per-voxel class changed from "latest hit" to the
       voxelizer's priority rule, and frames are traced on the GL side by default; ``depth`` left the
       default keys (float32 metres is no image for SB3's checker and policies; ask for it by name);
-      with ``mapper="gpocc"`` the scores of every step come from the running occupancy field.
+      with ``mapper="gpocc"`` the scores of every step come from the running occupancy field;
+      ``scene_options`` (and the reset option of that name) carry the scene loader's options, and a
+      scene file that cannot be loaded raises ``SceneLoadError`` (missing, unreadable, unlabelled,
+      implausible) instead of a plain ``ValueError``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -166,7 +171,7 @@ class ExploreEnv(gym.Env):
         self.observation_space = build_observation_space(self.keys, cfg.camera, cfg.observation)
         self._rgb_keys, self._depth_keys = image_keys(cfg.camera)
         self._map_sampler = EgocentricMapSampler(cfg.observation.map_size, cfg.observation.map_cell_m)
-        self._source = SceneSource(cfg.scene, cfg.split, cfg.scene_pool)
+        self._source = SceneSource(cfg.scene, cfg.split, cfg.scene_pool, options=cfg.scene_options)
         self._rewards = RewardCalculator(cfg.reward)
         self._composite = CompositeRenderer()
         # Built lazily at the first reset, in the process that steps the env (vector-env workers).
@@ -214,7 +219,7 @@ class ExploreEnv(gym.Env):
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         super().reset(seed=seed)
         options = check_reset_options(options)
-        scene = self._source.get(self.np_random, options.get("scene"))
+        scene = self._source.get(self.np_random, options.get("scene"), options.get("scene_options"))
         if scene is not self._scene:
             self._setup_scene(scene)
         assert self._nav is not None and self._coverage is not None and self._trajectory is not None
@@ -306,8 +311,12 @@ class ExploreEnv(gym.Env):
         from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
 
         cfg = self.config
-        self._gt = scene_ground_truth(scene, cfg.voxel_size)
-        self._nav = navigation_grid(scene, cfg.agent)
+        # The navigation grid and the voxel ground truth are independent numpy work of seconds on a
+        # large scan (when neither cache holds them): build them side by side.
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpocc-nav") as pool:
+            nav = pool.submit(navigation_grid, scene, cfg.agent)
+            self._gt = scene_ground_truth(scene, cfg.voxel_size)
+            self._nav = nav.result()
         self._scored_observed = RunningConfusion(self._gt.labels)
         self._scored_scene = RunningConfusion(self._gt.labels)
         self._unbind_trace()
