@@ -59,7 +59,10 @@ def test_killing_the_builder_ends_its_workers_and_their_shards(tmp_path, sig):
         shards_at_kill = sorted(p.name for p in out.glob("shard_*.npz"))
         proc.send_signal(sig)
         proc.wait(timeout=30)
-        deadline = time.monotonic() + 10
+        # A worker killed with its parent goes at once; one still importing when the parent died
+        # (spawned workers import the build's modules before the pool's initializer runs) ends when
+        # its start-up reaches the initializer's orphan check: seconds, tens on a loaded machine.
+        deadline = time.monotonic() + 60
         while _alive(children) and time.monotonic() < deadline:
             time.sleep(0.1)
         assert _alive(children) == [], f"processes left after {sig.name}: {_alive(children)}"
