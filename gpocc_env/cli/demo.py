@@ -98,7 +98,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="'gpocc' (default: the bundled GPOcc++ checkpoint), 'oracle' or 'none'",
     )
     p.add_argument("--size", type=int, default=128, help="camera image side, pixels (default 128)")
-    p.add_argument("--cameras", type=int, default=1, help="cameras in the rig (4 = the paper's multi-view)")
+    p.add_argument(
+        "--cameras",
+        type=int,
+        default=1,
+        help="cameras in the rig (4 = yaw 0/90/180/270 deg; the paper's six-camera rig is --drive)",
+    )
     p.add_argument(
         "--out", type=Path, default=Path("outputs/demo"), help="output folder (default outputs/demo)"
     )

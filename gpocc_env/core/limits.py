@@ -8,6 +8,7 @@ scene needs, and each check names the likely cause instead of failing inside num
 | limit | value | what it bounds |
 | --- | --- | --- |
 | :data:`MAX_SCENE_EXTENT_M` | 100 m | any side of a scene's bounding box (an indoor scene: tens of metres) |
+| :data:`MAX_OUTDOOR_SCENE_EXTENT_M` | 1000 m | the same for a scene of outdoor classes (the street scenes: a few hundred metres) |
 | :data:`MAX_GRID_VOXELS` | 2**28 | the scene voxel grid (256 MiB of uint8 labels) |
 | :data:`MAX_RASTER_CELLS` | 2**26 | a 2D floor raster: coverage, collisions (64 MiB per bool raster) |
 | :data:`MAX_TRIANGLE_EDGE_VOXELS` | 16384 | one triangle's longest edge when it is voxelized |
@@ -20,6 +21,7 @@ import math
 from collections.abc import Sequence
 
 MAX_SCENE_EXTENT_M: float = 100.0
+MAX_OUTDOOR_SCENE_EXTENT_M: float = 1000.0
 MAX_GRID_VOXELS: int = 1 << 28
 MAX_RASTER_CELLS: int = 1 << 26
 MAX_TRIANGLE_EDGE_VOXELS: int = 1 << 14
@@ -28,16 +30,18 @@ MAX_IMAGE_SIDE: int = 4096
 _AXES = "xyz"
 
 
-def check_extent(lo: Sequence[float], hi: Sequence[float], what: str) -> None:
-    """Raise ValueError unless the box ``lo .. hi`` is finite and no side exceeds :data:`MAX_SCENE_EXTENT_M`."""
+def check_extent(
+    lo: Sequence[float], hi: Sequence[float], what: str, limit_m: float = MAX_SCENE_EXTENT_M
+) -> None:
+    """Raise ValueError unless the box ``lo .. hi`` is finite and no side exceeds ``limit_m`` (:data:`MAX_SCENE_EXTENT_M`)."""
     if not all(math.isfinite(float(v)) for v in (*lo, *hi)):
         raise ValueError(f"{what}: bounds {list(lo)} .. {list(hi)} hold NaN or inf")
     sides = [float(h) - float(l) for l, h in zip(lo, hi, strict=True)]
     axis = max(range(len(sides)), key=lambda i: sides[i])
-    if sides[axis] > MAX_SCENE_EXTENT_M:
+    if sides[axis] > limit_m:
         raise ValueError(
             f"{what}: scene extent {sides[axis]:.0f} m along {_AXES[axis]} ({float(lo[axis]):.6g} .. "
-            f"{float(hi[axis]):.6g}) exceeds the limit of {MAX_SCENE_EXTENT_M:.0f} m: a stray vertex? "
+            f"{float(hi[axis]):.6g}) exceeds the limit of {limit_m:.0f} m: a stray vertex? "
             "check units (a file in millimetres or centimetres needs unit_scale)"
         )
 

@@ -39,7 +39,8 @@ class CameraConfig(StrictConfig):
         hfov_deg: Horizontal field of view, degrees (Habitat: 90).
         znear: Near clipping plane, metres.
         zfar: Far clipping plane, metres; farther surfaces read depth 0 (no hit).
-        num_cameras: Cameras in the rig (4 is the paper's multi-view setting).
+        num_cameras: Cameras in the rig (4: yaw offsets 0, 90, 180, 270 deg, an indoor rig; the paper's
+            multi-view setting is the nuScenes six-camera rig of ``GPOcc/Drive-v0``).
         yaw_offsets_deg: Yaw of each camera relative to the agent's heading, degrees, counter-clockwise;
             None spreads them evenly (0, 90, 180, 270 for four).
     """

@@ -86,8 +86,9 @@ class ExploreEnv(gym.Env):
 
     ``observation={"image_layout": "chw"}`` makes rgb, depth and map channel-first, all together: SB3's
     ``VecTransposeImage`` fails on a ``Dict`` that mixes the two layouts, so there is one switch.
-    Defaults: 128 x 128 images, HFOV 90 deg, one camera at 1.5 m. ``camera.num_cameras=4`` gives the
-    paper's multi-view rig (yaw offsets 0, 90, 180, 270 deg), all frames handed to the mapper together.
+    Defaults: 128 x 128 images, HFOV 90 deg, one camera at 1.5 m. ``camera.num_cameras=4`` gives a
+    4-camera indoor rig (yaw offsets 0, 90, 180, 270 deg), all frames handed to the mapper together
+    (the paper's multi-view setting, six nuScenes surround cameras, is ``GPOcc/Drive-v0``).
 
     ## Rewards
 

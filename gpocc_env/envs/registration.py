@@ -20,6 +20,14 @@ VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
 }
 ENV_IDS: tuple[str, ...] = tuple(VARIANTS)
 
+# The driving env (gpocc_env.envs.drive): its own config, variants the same way.
+DRIVE_MAX_EPISODE_STEPS = 200  # 100 s at the nuScenes keyframe rate (0.5 s a step)
+DRIVE_VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
+    "GPOcc/Drive-v0": {},
+    "GPOcc/DriveLaneFollow-v0": {"vehicle": {"mode": "lane_follow"}},
+}
+DRIVE_ENV_IDS: tuple[str, ...] = tuple(DRIVE_VARIANTS)
+
 
 def merge_variant(defaults: Mapping[str, Mapping[str, Any]], kwargs: dict[str, Any]) -> dict[str, Any]:
     """``kwargs`` with the variant's sub-config ``defaults`` filled in where the user did not set them."""
@@ -41,7 +49,10 @@ def make_explore(**kwargs: Any) -> Any:
 
 
 def make_explore_multiview(**kwargs: Any) -> Any:
-    """``GPOcc/ExploreMultiView-v0``: four cameras at 0 / 90 / 180 / 270 deg (the paper's multi-view setting)."""
+    """``GPOcc/ExploreMultiView-v0``: four cameras at 0 / 90 / 180 / 270 deg (a 4-camera indoor rig, all frames fused each step).
+
+    The paper's multi-view setting is the nuScenes six-camera surround rig: ``GPOcc/Drive-v0``.
+    """
     return make_explore(**merge_variant(VARIANTS["GPOcc/ExploreMultiView-v0"], kwargs))
 
 
@@ -50,7 +61,20 @@ def make_explore_continuous(**kwargs: Any) -> Any:
     return make_explore(**merge_variant(VARIANTS["GPOcc/ExploreContinuous-v0"], kwargs))
 
 
+def make_drive(**kwargs: Any) -> Any:
+    from gpocc_env.envs.drive.env import DriveEnv
+
+    return DriveEnv(**kwargs)
+
+
+def make_drive_lane_follow(**kwargs: Any) -> Any:
+    """``GPOcc/DriveLaneFollow-v0``: ``Discrete(3)`` speed commands, steering by a lane follower."""
+    return make_drive(**merge_variant(DRIVE_VARIANTS["GPOcc/DriveLaneFollow-v0"], kwargs))
+
+
 _ENTRY_POINTS = {
+    "GPOcc/Drive-v0": "gpocc_env.envs.registration:make_drive",
+    "GPOcc/DriveLaneFollow-v0": "gpocc_env.envs.registration:make_drive_lane_follow",
     "GPOcc/Explore-v0": ENTRY_POINT,
     "GPOcc/ExploreMultiView-v0": "gpocc_env.envs.registration:make_explore_multiview",
     "GPOcc/ExploreContinuous-v0": "gpocc_env.envs.registration:make_explore_continuous",
@@ -58,9 +82,12 @@ _ENTRY_POINTS = {
 
 
 def register_envs() -> None:
-    """Register every id of :data:`ENV_IDS` (idempotent)."""
+    """Register every id of :data:`ENV_IDS` and :data:`DRIVE_ENV_IDS` (idempotent)."""
     from gymnasium.envs.registration import register, registry
 
     for env_id in ENV_IDS:
         if env_id not in registry:
             register(id=env_id, entry_point=_ENTRY_POINTS[env_id], max_episode_steps=MAX_EPISODE_STEPS)
+    for env_id in DRIVE_ENV_IDS:
+        if env_id not in registry:
+            register(id=env_id, entry_point=_ENTRY_POINTS[env_id], max_episode_steps=DRIVE_MAX_EPISODE_STEPS)

@@ -133,6 +133,9 @@ class DirectPass:
         self.bound_trace: object | None = None  # the voxel trace whose bindings are current (voxel_trace)
         self._program = 0
         self._fbo = 0
+        self._dynamic: tuple[int, list[int], int] | None = (
+            None  # (vao, its 3 buffers, corners) of set_dynamic
+        )
         try:
             self.offscreen._platform.make_current()
             self._build(merged)
@@ -257,6 +260,43 @@ class DirectPass:
         """Make this pass's context current (several renderers may share the thread)."""
         self.offscreen._platform.make_current()
 
+    def set_dynamic(
+        self,
+        positions: np.ndarray,  # [3T, 3] float32 world, three corners per triangle
+        colors: np.ndarray,  # [3T, 4] uint8 baked RGBA
+        class_ids: np.ndarray,  # [3T] class id of every corner
+    ) -> None:
+        """Replace the dynamic triangles drawn after the static batches (moving actors), unculled.
+
+        One small buffer upload per call; the env calls it once per step, then draws every camera.
+        """
+        from OpenGL import GL
+
+        self.make_current()
+        if self._dynamic is None:
+            vao = GL.glGenVertexArrays(1)
+            buffers = list(GL.glGenBuffers(3))
+            self._dynamic = (vao, buffers, 0)
+            self._buffers.extend(buffers)
+        vao, buffers, _ = self._dynamic
+        GL.glBindVertexArray(vao)
+        for loc, (data, size, kind, norm) in enumerate(
+            (
+                (np.ascontiguousarray(positions, dtype=np.float32), 3, GL.GL_FLOAT, False),
+                (np.ascontiguousarray(colors, dtype=np.uint8), 4, GL.GL_UNSIGNED_BYTE, True),
+                (np.ascontiguousarray(class_ids, dtype=np.float32), 1, GL.GL_FLOAT, False),
+            )
+        ):
+            GL.glBindBuffer(GL.GL_ARRAY_BUFFER, buffers[loc])
+            GL.glBufferData(
+                GL.GL_ARRAY_BUFFER, max(data.nbytes, 4), data if data.nbytes else None, GL.GL_DYNAMIC_DRAW
+            )
+            GL.glEnableVertexAttribArray(loc)
+            GL.glVertexAttribPointer(loc, size, kind, norm, 0, ctypes.c_void_p(0))
+        GL.glVertexAttrib2f(3, 0.0, 0.0)
+        GL.glBindVertexArray(0)
+        self._dynamic = (vao, buffers, len(positions))
+
     # --- per frame ----------------------------------------------------------------------------
     def draw(
         self,
@@ -293,6 +333,10 @@ class DirectPass:
                 GL.glDrawArrays(GL.GL_TRIANGLES, int(first[0]), int(count[0]))
             else:
                 GL.glMultiDrawArrays(GL.GL_TRIANGLES, first, count, len(first))
+        if self._dynamic is not None and self._dynamic[2] > 0:
+            GL.glUniform1i(self._loc_textured, 0)
+            GL.glBindVertexArray(self._dynamic[0])
+            GL.glDrawArrays(GL.GL_TRIANGLES, 0, self._dynamic[2])
         GL.glBindVertexArray(0)
         w, h = self._width, self._height
         rgb = depth = labels = None
@@ -322,6 +366,8 @@ class DirectPass:
             offscreen._platform.make_current()
             if self._vaos:
                 GL.glDeleteVertexArrays(len(self._vaos), [v for v, _, _ in self._vaos])
+            if self._dynamic is not None:
+                GL.glDeleteVertexArrays(1, [self._dynamic[0]])
             if self._buffers:
                 GL.glDeleteBuffers(len(self._buffers), self._buffers)
             if self._textures:
@@ -336,6 +382,7 @@ class DirectPass:
             logger.debug("freeing direct-path GL objects failed: %s", err)
         finally:
             self._vaos, self._buffers, self._textures, self._renderbuffers = [], [], [], []
+            self._dynamic = None
             release_offscreen(offscreen)
 
     def abandon(self) -> None:

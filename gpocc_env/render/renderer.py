@@ -112,6 +112,10 @@ class SceneRenderer:
         self._gl: _GLState | None = None
         # Set when the direct path could not be created: every later frame uses pyrender.
         self._direct_failed = False
+        # Moving geometry (set_dynamic_geometry): baked soup and a version the direct pass has uploaded.
+        self._dynamic: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._dynamic_version = 0
+        self._uploaded_version = 0
 
     # --- public API ---------------------------------------------------------------------------
     @property
@@ -151,6 +155,29 @@ class SceneRenderer:
         self._state().traces.append(trace)
         return trace
 
+    def set_dynamic_geometry(
+        self,
+        positions: np.ndarray,  # [3T, 3] world, three corners per triangle
+        normals: np.ndarray,  # [3T, 3] world unit face normals
+        colors: np.ndarray,  # [3T, 4] uint8 albedo RGBA
+        class_ids: np.ndarray,  # [3T] uint8 class of every corner
+    ) -> None:
+        """Triangles drawn, unculled, with the scene in every later frame until the next call (moving actors).
+
+        Shaded like the scene (baked key light). Direct backend only: the pyrender path raises at
+        the next :meth:`render`. Pass empty arrays to clear.
+        """
+        from gpocc_env.render.gl_scene import baked_colors
+
+        positions = np.asarray(positions, dtype=np.float32).reshape(-1, 3)
+        if not (len(normals) == len(colors) == len(class_ids) == len(positions)) or len(positions) % 3:
+            raise ValueError(
+                "SceneRenderer.set_dynamic_geometry: need 3T positions, normals, colors and class ids"
+            )
+        baked = baked_colors(np.asarray(colors, dtype=np.uint8), np.asarray(normals), self.config.ambient)
+        self._dynamic = (positions, baked, np.asarray(class_ids, dtype=np.float32))
+        self._dynamic_version += 1
+
     def render(
         self,
         cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
@@ -178,6 +205,17 @@ class SceneRenderer:
             raise RuntimeError(
                 "SceneRenderer.render: the trace belongs to another (or no longer used) direct pass"
             )
+        if self._dynamic is not None and direct is None:
+            raise RuntimeError(
+                "SceneRenderer.render: dynamic geometry needs the direct backend (EGL, baked lighting)"
+            )
+        if (
+            direct is not None
+            and self._uploaded_version != self._dynamic_version
+            and self._dynamic is not None
+        ):
+            direct.set_dynamic(*self._dynamic)
+            self._uploaded_version = self._dynamic_version
         if direct is not None:
             rgb, depth, labels = direct.draw(gl_pose, "rgb" in want, "depth" in want, "labels" in want)
             if trace is not None:
@@ -266,6 +304,7 @@ class SceneRenderer:
         """The direct pass of this process, created on first use; None (and a warning) if it fails."""
         gl = self._state()
         if gl.direct is None:
+            self._uploaded_version = 0
             try:
                 gl.direct = DirectPass(self._merged, self.config, self._intrinsics)
             except Exception as err:

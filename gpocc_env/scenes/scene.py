@@ -8,8 +8,8 @@ from typing import Literal
 import numpy as np
 import trimesh
 
-from gpocc_env.core.classes import CLASS_NAMES, IGNORE, NUM_CLASSES
-from gpocc_env.core.limits import check_extent
+from gpocc_env.core.classes import IGNORE, ClassSetName, class_names, num_classes
+from gpocc_env.core.limits import MAX_OUTDOOR_SCENE_EXTENT_M, MAX_SCENE_EXTENT_M, check_extent
 
 PartKind = Literal["solid", "shell"]
 
@@ -25,6 +25,8 @@ class ScenePart:
         kind: ``"solid"`` parts are filled when voxelized (furniture, objects); ``"shell"`` parts are
             voxelized as surfaces only (walls, floor, ceiling, windows).
         name: Free-form name (from the generator or the source file's node name).
+        class_set: Which class set ``class_id`` belongs to (:mod:`gpocc_env.core.classes`): ``"indoor"``
+            (1..11, the default) or ``"outdoor"`` (1..16, the street scenes).
     """
 
     mesh: trimesh.Trimesh
@@ -32,10 +34,15 @@ class ScenePart:
     instance_id: int
     kind: PartKind
     name: str = ""
+    class_set: ClassSetName = "indoor"
 
     def __post_init__(self) -> None:
-        if not (1 <= self.class_id < NUM_CLASSES or self.class_id == IGNORE):
-            raise ValueError(f"ScenePart {self.name!r}: class_id must be 1..11 or 255, got {self.class_id}")
+        top = num_classes(self.class_set) - 1
+        if not (1 <= self.class_id <= top or self.class_id == IGNORE):
+            raise ValueError(
+                f"ScenePart {self.name!r}: class_id must be 1..{top} or 255 ({self.class_set} classes), "
+                f"got {self.class_id}"
+            )
         if self.kind not in ("solid", "shell"):
             raise ValueError(f"ScenePart {self.name!r}: kind must be 'solid' or 'shell', got {self.kind!r}")
         if len(self.mesh.faces) == 0:
@@ -51,7 +58,8 @@ class ScenePart:
 
     @property
     def class_name(self) -> str:
-        return CLASS_NAMES[self.class_id] if self.class_id < NUM_CLASSES else "unknown"
+        names = class_names(self.class_set)
+        return names[self.class_id] if self.class_id < len(names) else "unknown"
 
 
 @dataclass
@@ -81,7 +89,9 @@ class SemanticScene:
         # Here, before any grid or raster is sized from the bounds (gpocc_env.core.limits).
         bounds = self.bounds
         try:
-            check_extent(bounds[0], bounds[1], f"SemanticScene {self.name!r}")
+            outdoor = any(p.class_set == "outdoor" for p in self.parts)
+            limit = MAX_OUTDOOR_SCENE_EXTENT_M if outdoor else MAX_SCENE_EXTENT_M
+            check_extent(bounds[0], bounds[1], f"SemanticScene {self.name!r}", limit)
         except ValueError as err:
             raise ValueError(f"{err}; farthest parts: {self._extreme_parts(bounds)}") from None
 

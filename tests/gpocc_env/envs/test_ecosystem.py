@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from gpocc_env.envs import ENV_IDS
+from gpocc_env.envs import DRIVE_ENV_IDS, ENV_IDS
 from tests.gpocc_env.agent.fake_scenes import box_room
 from tests.gpocc_env.envs.conftest import small_kwargs
 
@@ -27,7 +27,7 @@ def test_all_ids_registered():
 
     for env_id in ("GPOcc/Explore-v0", "GPOcc/ExploreMultiView-v0", "GPOcc/ExploreContinuous-v0"):
         assert env_id in gym.registry and gym.registry[env_id].max_episode_steps == 500
-    assert set(ENV_IDS) == {k for k in gym.registry if k.startswith("GPOcc/")}
+    assert set(ENV_IDS) | set(DRIVE_ENV_IDS) == {k for k in gym.registry if k.startswith("GPOcc/")}
 
 
 @pytest.mark.parametrize("env_id", ENV_IDS)

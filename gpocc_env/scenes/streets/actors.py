@@ -1,0 +1,217 @@
+"""Vehicles and people of the street scenes: box templates of the nuScenes classes and traffic along lanes.
+
+An actor is a template (a few boxes in its own frame: x forward, y left, z up, origin at the centre of
+its footprint on the ground) plus either a fixed pose (parked vehicles, which are part of the static
+scene) or a path it follows at constant speed (:class:`Traffic`: vehicles along their lanes,
+pedestrians around the sidewalks of a block). Moving actors are not scene parts: the env draws them
+as the renderer's dynamic geometry and rasterises them into the ground truth at their pose of the
+step. Traffic does not react to the ego vehicle or to each other (it is scripted).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from gpocc_env.core.classes import OutdoorClassId as C
+from gpocc_env.scenes.procedural.primitives import Geom, box
+from gpocc_env.scenes.streets.network import Polyline
+
+
+@dataclass(frozen=True, eq=False)
+class ActorTemplate:
+    """A vehicle or person as boxes in its own frame.
+
+    Attributes:
+        class_id: Outdoor class (:class:`~gpocc_env.core.classes.OutdoorClassId`).
+        boxes: ``[K, 2, 3]`` min / max corner of each box, actor frame, metres.
+        colors: ``[K, 4]`` uint8 RGBA of each box.
+    """
+
+    class_id: int
+    boxes: np.ndarray
+    colors: np.ndarray
+
+    @functools.cached_property
+    def half_extent(self) -> np.ndarray:
+        """``[2]`` half length and half width of the footprint, metres."""
+        return np.maximum(np.abs(self.boxes[:, 0, :2]), np.abs(self.boxes[:, 1, :2])).max(axis=0)
+
+    @functools.cached_property
+    def radius(self) -> float:
+        """Radius of the circle around the footprint, metres."""
+        return float(np.linalg.norm(self.half_extent))
+
+    def geoms(self, x: float, y: float, yaw: float) -> list[Geom]:
+        """The boxes placed at ``(x, y)`` with heading ``yaw`` (world), coloured."""
+        transform = _pose_matrix(x, y, yaw)
+        return [
+            Geom(g.vertices, g.faces, self.colors[k]).transformed(transform)
+            for k, g in enumerate(box(tuple(lo), tuple(hi)) for lo, hi in self.boxes)
+        ]
+
+
+def _template(class_id: int, rgba: tuple[int, int, int], boxes: list[tuple[tuple, tuple]]) -> ActorTemplate:
+    dark = tuple(int(c * 0.45) for c in rgba)
+    colors = np.array([(*(rgba if k % 2 == 0 else dark), 255) for k in range(len(boxes))], dtype=np.uint8)
+    return ActorTemplate(class_id, np.array(boxes, dtype=np.float64), colors)
+
+
+def _body(length: float, width: float, z0: float, z1: float, x0: float = 0.0) -> tuple[tuple, tuple]:
+    return ((x0 - length / 2, -width / 2, z0), (x0 + length / 2, width / 2, z1))
+
+
+# Sizes: typical nuScenes box sizes of each category, metres (length, width, height).
+TEMPLATES: dict[str, ActorTemplate] = {
+    "car": _template(C.CAR, (70, 110, 170), [_body(4.5, 1.9, 0.15, 1.0), _body(2.4, 1.7, 1.0, 1.55, -0.2)]),
+    "truck": _template(
+        C.TRUCK, (200, 200, 190), [_body(5.0, 2.5, 0.3, 3.2, -1.0), _body(2.0, 2.4, 0.3, 2.6, 2.5)]
+    ),
+    "bus": _template(C.BUS, (210, 170, 40), [_body(11.0, 2.6, 0.3, 2.0), _body(11.0, 2.5, 2.0, 3.2)]),
+    "trailer": _template(C.TRAILER, (150, 120, 100), [_body(8.0, 2.5, 0.4, 3.0)]),
+    "construction_vehicle": _template(
+        C.CONSTRUCTION_VEHICLE, (230, 170, 20), [_body(6.0, 2.6, 0.3, 2.0), _body(2.0, 2.2, 2.0, 3.2, -1.5)]
+    ),
+    "motorcycle": _template(
+        C.MOTORCYCLE, (60, 60, 60), [_body(2.1, 0.7, 0.2, 0.9), _body(0.6, 0.5, 0.9, 1.5, -0.2)]
+    ),
+    "bicycle": _template(
+        C.BICYCLE, (40, 120, 60), [_body(1.8, 0.5, 0.3, 0.9), _body(0.5, 0.4, 0.9, 1.6, -0.2)]
+    ),
+    "pedestrian": _template(
+        C.PEDESTRIAN, (180, 90, 70), [_body(0.4, 0.5, 0.0, 1.45), _body(0.25, 0.25, 1.45, 1.75)]
+    ),
+}
+MOVING_VEHICLES: tuple[str, ...] = ("car", "car", "car", "truck", "bus", "motorcycle", "bicycle")
+PARKED_VEHICLES: tuple[str, ...] = ("car", "car", "car", "truck", "trailer", "motorcycle", "bicycle")
+SPEED_M_S: dict[str, tuple[float, float]] = {  # (min, max) cruising speed per template
+    "car": (5.0, 9.0),
+    "truck": (4.0, 7.0),
+    "bus": (4.0, 7.0),
+    "motorcycle": (5.0, 9.0),
+    "bicycle": (2.5, 4.5),
+    "pedestrian": (0.9, 1.5),
+}
+
+
+def _pose_matrix(x: float, y: float, yaw: float) -> np.ndarray:
+    c, s = math.cos(yaw), math.sin(yaw)
+    m = np.eye(4)
+    m[:2, :2] = [[c, -s], [s, c]]
+    m[:2, 3] = (x, y)
+    return m
+
+
+@dataclass(frozen=True, eq=False)
+class MovingActor:
+    """An actor following ``path`` from arc length ``s0`` at ``speed`` m/s (``loop``: wraps around)."""
+
+    template: str
+    path: Polyline
+    s0: float
+    speed: float
+    loop: bool = False
+
+
+@dataclass(eq=False)
+class Traffic:
+    """The moving actors of a street scene and their triangle soup for the renderer.
+
+    Attributes:
+        actors: The moving actors.
+    """
+
+    actors: list[MovingActor]
+    _soups: dict[str, tuple[np.ndarray, ...]] = field(default_factory=dict, repr=False)
+    _memo: tuple[float, np.ndarray] | None = field(default=None, repr=False)
+
+    def poses(self, t: float) -> np.ndarray:
+        """``[A, 3]`` world ``(x, y, yaw)`` of every actor at time ``t`` seconds (read-only; the last time is memoised)."""
+        memo = self._memo
+        if memo is not None and memo[0] == t:
+            return memo[1]
+        out = np.zeros((len(self.actors), 3))
+        for k, a in enumerate(self.actors):
+            s = a.s0 + a.speed * t
+            s = s % a.path.length if a.loop else min(s, a.path.length)
+            xy, heading = a.path.at(s)
+            out[k] = (xy[0], xy[1], float(heading))
+        out.setflags(write=False)
+        self._memo = (t, out)
+        return out
+
+    def templates(self) -> list[ActorTemplate]:
+        return [TEMPLATES[a.template] for a in self.actors]
+
+    def soup(
+        self, poses: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # poses: [A, 3]
+        """``(positions [3T, 3], normals [3T, 3], colors [3T, 4] uint8, class ids [3T] uint8)`` world, at ``poses``."""
+        parts = []
+        for a, (x, y, yaw) in zip(self.actors, poses, strict=True):
+            pos, nrm, col, cls = self._local_soup(a.template)
+            c, s = math.cos(yaw), math.sin(yaw)
+            rot = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+            parts.append((pos @ rot.T + (x, y, 0.0), nrm @ rot.T, col, cls))
+        if not parts:
+            z3 = np.zeros((0, 3))
+            return z3, z3, np.zeros((0, 4), np.uint8), np.zeros(0, np.uint8)
+        return tuple(np.concatenate([p[i] for p in parts]) for i in range(4))  # type: ignore[return-value]
+
+    def _local_soup(self, name: str) -> tuple[np.ndarray, ...]:
+        if name not in self._soups:
+            tpl = TEMPLATES[name]
+            pos, nrm, col = [], [], []
+            for geom in tpl.geoms(0.0, 0.0, 0.0):
+                tri = geom.vertices[geom.faces]  # [F, 3, 3]
+                n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+                n /= np.linalg.norm(n, axis=1, keepdims=True)
+                pos.append(tri.reshape(-1, 3))
+                nrm.append(np.repeat(n, 3, axis=0))
+                col.append(np.tile(geom.color, (tri.shape[0] * 3, 1)))
+            p = np.concatenate(pos)
+            self._soups[name] = (
+                p,
+                np.concatenate(nrm),
+                np.concatenate(col),
+                np.full(len(p), tpl.class_id, np.uint8),
+            )
+        return self._soups[name]
+
+
+def points_in_actors(
+    points: np.ndarray,  # [N, 3] world
+    templates: list[ActorTemplate],
+    poses: np.ndarray,  # [A, 3] world (x, y, yaw)
+) -> np.ndarray:
+    """``[N]`` uint8 class of the actor box holding each point (0: none; later actors win ties)."""
+    out = np.zeros(len(points), dtype=np.uint8)
+    for tpl, (x, y, yaw) in zip(templates, poses, strict=True):
+        near = np.flatnonzero(np.hypot(points[:, 0] - x, points[:, 1] - y) <= tpl.radius)
+        if len(near) == 0:
+            continue
+        c, s = math.cos(yaw), math.sin(yaw)
+        d = points[near, :2] - (x, y)
+        local = np.stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1], points[near, 2]], axis=1)
+        inside = np.zeros(len(near), dtype=bool)
+        for lo, hi in tpl.boxes:
+            inside |= np.all((local >= lo) & (local < hi), axis=1)
+        out[near[inside]] = tpl.class_id
+    return out
+
+
+def points_in_actors_reference(
+    points: np.ndarray, templates: list[ActorTemplate], poses: np.ndarray
+) -> np.ndarray:
+    """Loop version of :func:`points_in_actors` through each box's world corners (for tests)."""
+    out = np.zeros(len(points), dtype=np.uint8)
+    for tpl, (x, y, yaw) in zip(templates, poses, strict=True):
+        inv = np.linalg.inv(_pose_matrix(x, y, yaw))
+        for n, p in enumerate(points):
+            q = inv[:3, :3] @ p + inv[:3, 3]
+            if any(np.all(q >= lo) and np.all(q < hi) for lo, hi in tpl.boxes):
+                out[n] = tpl.class_id
+    return out
