@@ -25,6 +25,7 @@ from typing import Literal
 import numpy as np
 
 from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES, OutdoorClassId
+from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
@@ -76,6 +77,7 @@ class SurroundMapper:
     def __init__(self, config: SurroundMapperConfig | None = None, **kwargs: object) -> None:
         if config is not None and kwargs:
             raise ValueError("SurroundMapper: pass either config or keyword arguments, not both")
+        check_known_keys(SurroundMapperConfig, kwargs)
         self.config = config or SurroundMapperConfig(**kwargs)  # type: ignore[arg-type]
         self._rank = _outdoor_rank()
         self._grid: VoxelGridSpec | None = None
@@ -162,14 +164,14 @@ class SurroundOracleMapper(SurroundMapper):
     """The oracle: rendered depth and labels of the step's six views (``label_source="image"``)."""
 
     def __init__(self, **kwargs: object) -> None:
-        super().__init__(SurroundMapperConfig(label_source="image", **kwargs))  # type: ignore[arg-type]
+        super().__init__(_config("image", kwargs))
 
 
 class DepthBackprojectionMapper(SurroundMapper):
     """The depth back-projection baseline: geometry from depth, class from height (``label_source="height"``)."""
 
     def __init__(self, **kwargs: object) -> None:
-        super().__init__(SurroundMapperConfig(label_source="height", **kwargs))  # type: ignore[arg-type]
+        super().__init__(_config("height", kwargs))
 
 
 def _rigid(points: np.ndarray, transform: np.ndarray) -> np.ndarray:  # points: [N, 3]; transform: [4, 4]
@@ -193,6 +195,14 @@ def _flat_index(grid: VoxelGridSpec, points: np.ndarray) -> np.ndarray:  # point
     flat = (g[0] * ny + g[1]) * nz + g[2]
     flat[~inside] = -1
     return flat
+
+
+def _config(label_source: SurroundLabelSource, kwargs: dict[str, object]) -> SurroundMapperConfig:
+    """The config of a subclass that fixes ``label_source``; other keys must be config fields."""
+    check_known_keys(SurroundMapperConfig, kwargs)
+    if "label_source" in kwargs:
+        raise ValueError(f"this mapper's label_source is {label_source!r}; use SurroundMapper(label_source=...)")
+    return SurroundMapperConfig(label_source=label_source, **kwargs)  # type: ignore[arg-type]
 
 
 _RAYS: dict[tuple, np.ndarray] = {}
