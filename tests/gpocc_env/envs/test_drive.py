@@ -61,7 +61,7 @@ def test_observation_layout():
     env = gym.make(
         "GPOcc/Drive-v0", observation_keys=("images", "depths", "pose", "route", "occupancy_gt"), **SMALL
     )
-    obs, info = env.reset(seed=1)
+    obs, _info = env.reset(seed=1)
     assert set(obs) == {*IMAGE_KEYS, "depths", "pose", "route", "occupancy_gt"}
     assert obs["rgb_back"].shape == (36, 64, 3) and obs["depths"].shape == (6, 36, 64)
     assert obs["occupancy_gt"].shape == (100, 100, 16)
@@ -94,7 +94,7 @@ def test_lane_follower_makes_progress_and_oracle_beats_the_baseline():
         u = env.unwrapped
         ious, mious = [], []
         for _ in range(12):
-            obs, r, term, trunc, info = env.step(u.expert_action())
+            _obs, r, term, _trunc, info = env.step(u.expert_action())
             ious.append(info["iou"])
             mious.append(info["miou"])
             assert info["reward_terms"]["occupancy"] == pytest.approx(0.1 * info["iou"])
@@ -104,7 +104,7 @@ def test_lane_follower_makes_progress_and_oracle_beats_the_baseline():
         assert info["collision"] is None and info["route_progress_m"] > 30.0
         scores[mapper] = (np.mean(ious), np.mean(mious))
         env.close()
-    assert 0.0 < scores["backprojection"][0] and scores["oracle"][0] > 0.0
+    assert scores["backprojection"][0] > 0.0 and scores["oracle"][0] > 0.0
     assert scores["oracle"][1] > scores["backprojection"][1] + 0.05  # classes come from the labels
 
 
@@ -112,7 +112,7 @@ def test_steering_off_the_road_ends_the_episode():
     env = gym.make("GPOcc/Drive-v0", **SMALL)
     env.reset(seed=2)
     for _ in range(40):
-        _, r, term, _, info = env.step(np.array([1.0, 1.0], np.float32))
+        _, _r, term, _, info = env.step(np.array([1.0, 1.0], np.float32))
         if term:
             break
     assert term and info["collision"] in ("off_road", "obstacle", "traffic")

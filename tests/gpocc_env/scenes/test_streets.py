@@ -77,10 +77,18 @@ def test_traffic_moves_along_its_lane(streets):
         step = np.hypot(*(p1[k, :2] - p0[k, :2]))
         speed = streets.traffic.actors[k].speed
         assert step == pytest.approx(0.5 * speed, rel=0.05)  # a turn's arc is a little longer than its chord
-        # keeps right: the lane centre is half a lane right of the road centreline
-        x, y, yaw = p1[k]
-        dx, dy = np.min(np.abs(net.xs - x)), np.min(np.abs(net.ys - y))
-        assert min(dx, dy) == pytest.approx(net.lane_width / 2, abs=1.0) or min(dx, dy) > net.half_width
+    checked = 0
+    for x, y, yaw in streets.traffic.poses(7.0)[vehicles]:
+        # away from the intersections a vehicle is half a lane right of its road's centreline
+        j = int(np.argmin(np.abs(net.ys - y)))
+        i = int(np.argmin(np.abs(net.xs - x)))
+        if abs(y - net.ys[j]) <= net.half_width and abs(x - net.xs[i]) > net.half_width + 5.0:
+            assert y - net.ys[j] == pytest.approx(-math.copysign(net.lane_width / 2, math.cos(yaw)), abs=1e-6)
+            checked += 1
+        elif abs(x - net.xs[i]) <= net.half_width and abs(y - net.ys[j]) > net.half_width + 5.0:
+            assert x - net.xs[i] == pytest.approx(math.copysign(net.lane_width / 2, math.sin(yaw)), abs=1e-6)
+            checked += 1
+    assert checked >= 3
 
 
 def test_lane_path_keeps_right_and_turns_smoothly():
