@@ -11,6 +11,9 @@ prints the coverage and the mapper's IoU / mIoU against the ground truth, and wr
 - ``coverage.png``: explored floor ratio and area, and IoU, over the steps;
 - ``summary.json``: the final figures.
 
+``--drive`` runs the driving job instead (:mod:`gpocc_env.cli.drive_demo`: a route through a street
+scene with the nuScenes six-camera rig, ``drive.gif`` and ``bev.png``).
+
 The learned mapper keeps its occupancy field up to date from the memory's changes, so the metrics
 and the picture of a step cost milliseconds: both are taken every step with either mapper (the GIF
 keeps every ``--gif-every``-th frame, 1 by default). The learned mapper's episode is shorter (150
@@ -94,8 +97,15 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument(
         "--mapper",
-        default="gpocc",
-        help="'gpocc' (default: the bundled GPOcc++ checkpoint), 'oracle' or 'none'",
+        default=None,
+        help="'gpocc' (default: the bundled GPOcc++ checkpoint), 'oracle' or 'none'; with --drive 'oracle' "
+        "(default) or 'backprojection'",
+    )
+    p.add_argument(
+        "--drive",
+        action="store_true",
+        help="drive a route through a held-out street scene with the nuScenes six-camera rig instead "
+        "(GPOcc/DriveLaneFollow-v0; writes drive.gif and bev.png; --scene is then 'split:index', default val:0)",
     )
     p.add_argument("--size", type=int, default=128, help="camera image side, pixels (default 128)")
     p.add_argument(
@@ -115,8 +125,11 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     add_debug_flag(p)
     args = p.parse_args(argv)
+    if args.mapper is None:
+        args.mapper = "oracle" if args.drive else "gpocc"
     learned = args.mapper.lower() == "gpocc"
-    args.steps = args.steps if args.steps is not None else (150 if learned else 250)
+    default_steps = 120 if args.drive else (150 if learned else 250)
+    args.steps = args.steps if args.steps is not None else default_steps
     if args.steps <= 0 or args.gif_every < 0 or args.metrics_every <= 0:
         p.error("--steps and --metrics-every must be positive, --gif-every >= 0")
     return args
@@ -124,6 +137,12 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    if args.drive:
+        from gpocc_env.cli.drive_demo import run_drive
+
+        return run_cli(
+            lambda: run_drive(args), argparse.ArgumentParser(prog="python -m gpocc_env.cli.demo"), args.debug
+        )
     return run_cli(
         lambda: run(args), argparse.ArgumentParser(prog="python -m gpocc_env.cli.demo"), args.debug
     )

@@ -201,7 +201,9 @@ def _config(label_source: SurroundLabelSource, kwargs: dict[str, object]) -> Sur
     """The config of a subclass that fixes ``label_source``; other keys must be config fields."""
     check_known_keys(SurroundMapperConfig, kwargs)
     if "label_source" in kwargs:
-        raise ValueError(f"this mapper's label_source is {label_source!r}; use SurroundMapper(label_source=...)")
+        raise ValueError(
+            f"this mapper's label_source is {label_source!r}; use SurroundMapper(label_source=...)"
+        )
     return SurroundMapperConfig(label_source=label_source, **kwargs)  # type: ignore[arg-type]
 
 

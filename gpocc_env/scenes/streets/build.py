@@ -26,7 +26,14 @@ from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.network import RoadNetwork
 
 GROUND_BOTTOM_Z: float = -0.2
-_SHELL_CLASSES = {int(C.DRIVEABLE_SURFACE), int(C.SIDEWALK), int(C.OTHER_FLAT), int(C.TERRAIN)}
+# Flat ground, and the buildings and poles (manmade): surfaces in the ground truth (ground_truth.py says why).
+_SHELL_CLASSES = {
+    int(C.DRIVEABLE_SURFACE),
+    int(C.SIDEWALK),
+    int(C.OTHER_FLAT),
+    int(C.TERRAIN),
+    int(C.MANMADE),
+}
 
 # Albedo per class (the camera images; the labels come from the class ids).
 _ALBEDO: dict[int, tuple[int, int, int]] = {

@@ -4,6 +4,8 @@
   z = -0.25 + 0.5 k, so that the ground slabs (z -0.2 .. +0.15) are the one layer around z = 0. It
   spans the ego grid's heights over the whole map. Shells are voxelised as surfaces, solids filled,
   each shape on its own (:mod:`gpocc_env.voxels.rasterize`); overlaps go by :data:`OUTDOOR_PRIORITY`.
+  Buildings are shells (walls and roof): nuScenes occupancy is reconstructed from LiDAR, which sees
+  a building's facade, never its inside; vehicles, people, barriers, cones and vegetation are solid.
 - Ego grid: yawed with the ego vehicle (x forward, y left, z up), centred on it; its heights are
   SurroundOcc's z range ``[-5, 3]`` m of the LiDAR frame, whose origin sits ``LIDAR_HEIGHT_M`` above the
   ground at the vehicle's centre. A voxel takes the static label of the scene-grid voxel holding its
@@ -136,24 +138,29 @@ def axis_aligned_box_voxels(geom: Geom, grid: VoxelGridSpec, kind: PartKind) -> 
     """Flat indices of the voxels an axis-aligned box claims, or None when ``geom`` is no such box.
 
     Every voxel a box overlaps has its centre inside the box or meets its surface, so a solid box
-    claims exactly the voxels it overlaps (faces on a voxel face go up, as in the voxeliser); a shell
-    thinner than a voxel, the only shells of the street scenes, claims the same voxels (each meets
-    its top or bottom face). The general voxeliser gives the same set (tested) at ~100x the cost.
+    claims exactly the voxels it overlaps (faces on a voxel face go up, as in the voxeliser). A shell
+    claims the overlapped voxels that meet its boundary: all of them but those lying strictly inside
+    the box. The general voxeliser gives the same sets (tested) at ~100x the cost.
     """
     v = geom.vertices
     lo, hi = v.min(axis=0), v.max(axis=0)
     if len(v) != 8 or not np.all(np.isclose(v, lo) | np.isclose(v, hi)):
         return None
-    if kind == "shell" and np.min(hi - lo) >= grid.voxel_size:
-        return None
-    g_lo = np.floor((lo - grid.origin) / grid.voxel_size + FACE_EPS).astype(np.int64)
-    g_hi = np.floor((hi - grid.origin) / grid.voxel_size + FACE_EPS).astype(np.int64)
-    g_lo = np.maximum(g_lo, 0)
-    g_hi = np.minimum(g_hi, np.asarray(grid.shape) - 1)
-    if np.any(g_hi < g_lo):
+    g_lo_f = (lo - grid.origin) / grid.voxel_size
+    g_hi_f = (hi - grid.origin) / grid.voxel_size
+    g_lo = np.floor(g_lo_f + FACE_EPS).astype(np.int64)
+    g_hi = np.floor(g_hi_f + FACE_EPS).astype(np.int64)
+    nx, ny, nz = grid.shape
+    axes = [np.arange(max(a, 0), min(b, n - 1) + 1) for a, b, n in zip(g_lo, g_hi, grid.shape, strict=True)]
+    if any(len(a) == 0 for a in axes):
         return np.zeros(0, dtype=np.int64)
-    ii, jj, kk = np.meshgrid(*(np.arange(a, b + 1) for a, b in zip(g_lo, g_hi, strict=True)), indexing="ij")
-    _nx, ny, nz = grid.shape
+    ii, jj, kk = np.meshgrid(*axes, indexing="ij")
+    if kind == "shell":
+        # Voxel [i, i + 1) lies strictly inside the box along an axis when lo < i and i + 1 < hi.
+        interior = np.ones(ii.shape, dtype=bool)
+        for idx, a, b in zip((ii, jj, kk), g_lo_f, g_hi_f, strict=True):
+            interior &= (idx > a + FACE_EPS) & (idx + 1 < b - FACE_EPS)
+        ii, jj, kk = ii[~interior], jj[~interior], kk[~interior]
     return ((ii * ny + jj) * nz + kk).reshape(-1)
 
 

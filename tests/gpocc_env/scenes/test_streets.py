@@ -126,9 +126,9 @@ def test_box_fast_path_matches_the_voxelizer():
         solid = box(tuple(lo), tuple(hi))
         fast = axis_aligned_box_voxels(solid, grid, "solid")
         assert np.array_equal(np.sort(fast), np.sort(shape_voxels(solid, grid, "solid")))
-        thin = box(tuple(lo), (hi[0], hi[1], lo[2] + 0.3))
-        fast = axis_aligned_box_voxels(thin, grid, "shell")
-        assert np.array_equal(np.sort(fast), np.sort(shape_voxels(thin, grid, "shell")))
+        for shell in (solid, box(tuple(lo), (hi[0], hi[1], lo[2] + 0.3))):  # a thick and a thin shell
+            fast = axis_aligned_box_voxels(shell, grid, "shell")
+            assert np.array_equal(np.sort(fast), np.sort(shape_voxels(shell, grid, "shell")))
     turned = Geom(
         box((0, 0, 0), (1, 1, 1)).vertices @ np.array([[0.8, -0.6, 0], [0.6, 0.8, 0], [0, 0, 1.0]]).T,
         box((0, 0, 0), (1, 1, 1)).faces,

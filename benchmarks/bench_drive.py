@@ -1,0 +1,137 @@
+"""``GPOcc/Drive-v0`` speed and the surround mappers' scores on held-out streets.
+
+    .venv/bin/python benchmarks/bench_drive.py [--steps 200] [--width 176] [--height 96]
+        [--eval-scenes 4] [--eval-steps 40] [--ego-grid small]
+
+1. Speed: ``GPOcc/DriveLaneFollow-v0`` (the same env as ``Drive-v0`` with the lane follower's
+   discrete actions, so that the car stays on the road for the whole run), six cameras at
+   ``width x height`` (RGB, depth and labels), the oracle mapper, ``info_metrics=True`` (IoU / mIoU on
+   the ego grid every step) and the occupancy reward; the scripted ``expert_action`` drives; episode
+   resets inside the timed loop are excluded. Printed: steps/s, and the split of a step measured on
+   its own after the run (rendering the six views with the traffic, the mapper, the ground truth,
+   the scores).
+2. Scores: the oracle (rendered depth and labels of the step's six views) and the depth
+   back-projection baseline (depth only, class by height) on the first ``--eval-scenes`` val
+   streets, ``--eval-steps`` steps each with the same routes, every voxel of the ego grid scored
+   and accumulated over all steps (SurroundOcc's protocol): IoU, mIoU and the per-class IoU in the
+   paper's nuScenes table order.
+
+NumPy is kept at one BLAS thread (``OPENBLAS_NUM_THREADS=1``, set here unless set already): on this
+2-core machine a multi-threaded BLAS call on small matrices waits for a busy core. Figures are
+wall-clock (``time.perf_counter``); a busy machine lowers them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+
+os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import gpocc_env  # noqa: E402, F401  (registers the ids)
+from gpocc_env.core.classes import OUTDOOR_CLASS_NAMES, OUTDOOR_NUM_CLASSES  # noqa: E402
+from gpocc_env.metrics.occupancy import OccupancyMetrics  # noqa: E402
+
+
+def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:
+    env = gym.make(
+        "GPOcc/DriveLaneFollow-v0",
+        camera={"width": width, "height": height},
+        mapper="oracle",
+        ego_grid=ego_grid,
+    )
+    env.reset(seed=0)
+    u = env.unwrapped
+    for _ in range(3):  # warm-up: GL contexts, caches
+        env.step(u.expert_action())
+    timed, elapsed, episodes = 0, 0.0, 0
+    while timed < steps:
+        t0 = time.perf_counter()
+        _, _, term, trunc, _ = env.step(u.expert_action())
+        elapsed += time.perf_counter() - t0
+        timed += 1
+        if term or trunc:
+            episodes += 1
+            env.reset()
+    print(
+        f"Drive speed: {timed} steps in {elapsed:.2f} s = {timed / elapsed:.1f} steps/s "
+        f"(six cameras {width} x {height}, oracle mapper, ego grid {u.config.ego_grid.shape}, "
+        f"metrics and occupancy reward every step; {episodes} resets excluded)"
+    )
+    split = {
+        "render + traffic + mapper update + ground truth": 0.0,
+        "prediction on the ego grid + scores": 0.0,
+    }
+    n = 20
+    for _ in range(n):
+        t0 = time.perf_counter()
+        u._observe()
+        t1 = time.perf_counter()
+        u._metrics()
+        t2 = time.perf_counter()
+        split["render + traffic + mapper update + ground truth"] += (t1 - t0) / n
+        split["prediction on the ego grid + scores"] += (t2 - t1) / n
+    renderers = list(u._renderers.values())
+    t0 = time.perf_counter()
+    for _ in range(n):
+        for k, pose in enumerate(f.cam_to_world for f in u.frames):
+            renderers[0 if k != 3 else -1].render(pose, modes=("rgb", "depth", "labels"))
+    split["of which the six renders alone"] = (time.perf_counter() - t0) / n
+    print("  per step: " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in split.items()))
+    env.close()
+
+
+def bench_scores(scenes: int, steps: int, width: int, height: int, ego_grid: str) -> None:
+    print(f"\nScores on the first {scenes} val streets, {steps} steps each, every ego-grid voxel scored:")
+    rows = {}
+    for mapper in ("oracle", "backprojection"):
+        m = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
+        for index in range(scenes):
+            env = gym.make(
+                "GPOcc/DriveLaneFollow-v0",
+                split="val",
+                scene_index=index,
+                camera={"width": width, "height": height},
+                mapper=mapper,
+                ego_grid=ego_grid,
+                info_metrics=False,
+            )
+            env.reset(seed=index)
+            u = env.unwrapped
+            for _ in range(steps):
+                _, _, term, trunc, _ = env.step(u.expert_action())
+                m.update(u.prediction(), u.ground_truth())
+                if term or trunc:
+                    break
+            env.close()
+        rows[mapper] = m
+    names = OUTDOOR_CLASS_NAMES[1:]
+    print("| mapper | IoU | mIoU | " + " | ".join(names) + " |")
+    print("| --- | --- | --- | " + " | ".join("---" for _ in names) + " |")
+    for mapper, m in rows.items():
+        per = m.per_class_iou()
+        cells = " | ".join("-" if np.isnan(v) else f"{100 * v:.1f}" for v in per)
+        print(f"| {mapper} | {100 * m.iou():.2f} | {100 * m.miou():.2f} | {cells} |")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--width", type=int, default=176)
+    p.add_argument("--height", type=int, default=96)
+    p.add_argument("--eval-scenes", type=int, default=4)
+    p.add_argument("--eval-steps", type=int, default=40)
+    p.add_argument("--ego-grid", default="small", choices=["small", "surroundocc"])
+    a = p.parse_args()
+    bench_speed(a.steps, a.width, a.height, a.ego_grid)
+    if a.eval_scenes > 0:
+        bench_scores(a.eval_scenes, a.eval_steps, a.width, a.height, a.ego_grid)
+
+
+if __name__ == "__main__":
+    main()
