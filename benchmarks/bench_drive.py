@@ -30,12 +30,12 @@ import time
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import gymnasium as gym  # noqa: E402
-import numpy as np  # noqa: E402
+import gymnasium as gym
+import numpy as np
 
-import gpocc_env  # noqa: E402, F401  (registers the ids)
-from gpocc_env.core.classes import OUTDOOR_CLASS_NAMES, OUTDOOR_NUM_CLASSES  # noqa: E402
-from gpocc_env.metrics.occupancy import OccupancyMetrics  # noqa: E402
+import gpocc_env  # noqa: F401  (registers the ids)
+from gpocc_env.core.classes import OUTDOOR_CLASS_NAMES, OUTDOOR_NUM_CLASSES
+from gpocc_env.metrics.occupancy import OccupancyMetrics
 
 
 def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:

@@ -150,7 +150,7 @@ def axis_aligned_box_voxels(geom: Geom, grid: VoxelGridSpec, kind: PartKind) -> 
     g_hi_f = (hi - grid.origin) / grid.voxel_size
     g_lo = np.floor(g_lo_f + FACE_EPS).astype(np.int64)
     g_hi = np.floor(g_hi_f + FACE_EPS).astype(np.int64)
-    nx, ny, nz = grid.shape
+    _nx, ny, nz = grid.shape
     axes = [np.arange(max(a, 0), min(b, n - 1) + 1) for a, b, n in zip(g_lo, g_hi, grid.shape, strict=True)]
     if any(len(a) == 0 for a in axes):
         return np.zeros(0, dtype=np.int64)
