@@ -36,9 +36,10 @@ _HIT_SNAP_M = 1e-3  # as RayCastConfig.hit_snap_m: a point on a voxel face goes 
 
 
 def _outdoor_rank() -> np.ndarray:
+    """``[256]`` uint8 priority rank of each class id (uint8: numpy sorts 8-bit keys with a radix sort)."""
     from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY
 
-    rank = np.zeros(256, dtype=np.int64)
+    rank = np.zeros(256, dtype=np.uint8)
     for r, c in enumerate(OUTDOOR_PRIORITY, start=1):
         rank[c] = r
     return rank
@@ -81,7 +82,7 @@ class SurroundMapper:
         self.config = config or SurroundMapperConfig(**kwargs)  # type: ignore[arg-type]
         self._rank = _outdoor_rank()
         self._grid: VoxelGridSpec | None = None
-        self._points = np.zeros((0, 3))  # [N, 3] world points of the latest step
+        self._points = np.zeros((0, 3), np.float32)  # [N, 3] world points of the latest step
         self._classes = np.zeros(0, dtype=np.uint8)  # [N] their classes
         self._frames: list[Frame] = []
 
@@ -92,7 +93,7 @@ class SurroundMapper:
 
     def reset(self, scene_grid: VoxelGridSpec) -> None:
         self._grid = scene_grid
-        self._points, self._classes, self._frames = np.zeros((0, 3)), np.zeros(0, dtype=np.uint8), []
+        self._points, self._classes, self._frames = np.zeros((0, 3), np.float32), np.zeros(0, dtype=np.uint8), []
 
     def update(self, frames: Sequence[Frame]) -> None:
         if self._grid is None:
@@ -102,25 +103,24 @@ class SurroundMapper:
             depth = np.asarray(frame.depth, dtype=np.float32).reshape(-1)
             valid = np.flatnonzero(depth > 0)
             d = depth[valid]
-            rays = _rays_z1(frame)  # [H * W, 2] x / z and y / z of every pixel
-            cam = np.stack([rays[valid, 0] * d, rays[valid, 1] * d, d], axis=1)  # [N, 3] camera frame
-            pts = _rigid(cam, frame.cam_to_world)  # [N, 3] world
+            rays = _rays_z1(frame)  # [2, H * W] x / z and y / z of every pixel
+            pts = _rigid(rays[0, valid] * d, rays[1, valid] * d, d, frame.cam_to_world)  # [3, N] world
             if self.needs_labels:
                 if frame.labels is None:
-                    raise ValueError(
-                        "SurroundOracleMapper.update: frame has no label image (render 'labels')"
-                    )
+                    raise ValueError("SurroundOracleMapper.update: frame has no label image (render 'labels')")
                 cls = np.asarray(frame.labels).reshape(-1)[valid]
             else:
                 cls = np.where(
-                    pts[:, 2] < self.config.ground_band_m,
-                    int(OutdoorClassId.DRIVEABLE_SURFACE),
-                    int(OutdoorClassId.MANMADE),
+                    pts[2] < self.config.ground_band_m,
+                    np.uint8(OutdoorClassId.DRIVEABLE_SURFACE),
+                    np.uint8(OutdoorClassId.MANMADE),
                 ).astype(np.uint8)
             keep = (cls > 0) & (cls < OUTDOOR_NUM_CLASSES)
-            points.append(pts[keep])
-            classes.append(cls[keep])
-        self._points = np.concatenate(points) if points else np.zeros((0, 3))
+            if not keep.all():
+                pts, cls = pts[:, keep], cls[keep]
+            points.append(pts)
+            classes.append(cls)
+        self._points = np.concatenate(points, axis=1).T if points else np.zeros((0, 3), np.float32)
         self._classes = np.concatenate(classes) if classes else np.zeros(0, dtype=np.uint8)
         self._frames = list(frames)
 
@@ -128,10 +128,11 @@ class SurroundMapper:
         """``[X, Y, Z]`` uint8 class ids on ``region`` (default: the scene grid); 0 where no point fell."""
         grid = self._region(region)
         out = np.zeros(grid.num_voxels, dtype=np.uint8)
-        flat = _flat_index(grid, self._points + _HIT_SNAP_M)
+        flat = _flat_index(grid, self._points)
         inside = flat >= 0
         idx, cls = flat[inside], self._classes[inside]
-        order = np.argsort(self._rank[cls], kind="stable")  # the highest-priority class is written last
+        # The highest-priority class is written last (a stable radix sort of the 8-bit ranks).
+        order = np.argsort(self._rank[cls], kind="stable")
         out[idx[order]] = cls[order]
         return out.reshape(grid.shape)
 
@@ -152,7 +153,7 @@ class SurroundMapper:
 
     def close(self) -> None:
         self._grid = None
-        self._points, self._classes, self._frames = np.zeros((0, 3)), np.zeros(0, dtype=np.uint8), []
+        self._points, self._classes, self._frames = np.zeros((0, 3), np.float32), np.zeros(0, dtype=np.uint8), []
 
     def _region(self, region: VoxelGridSpec | None) -> VoxelGridSpec:
         if self._grid is None:
@@ -174,25 +175,32 @@ class DepthBackprojectionMapper(SurroundMapper):
         super().__init__(_config("height", kwargs))
 
 
-def _rigid(points: np.ndarray, transform: np.ndarray) -> np.ndarray:  # points: [N, 3]; transform: [4, 4]
-    """``points @ R.T + t`` column by column: a BLAS ``(N, 3) @ (3, 3)`` call costs 10-20x more on a busy CPU."""
-    r, t = transform[:3, :3], transform[:3, 3]
-    x, y, z = points[:, 0], points[:, 1], points[:, 2]
-    return np.stack([r[i, 0] * x + r[i, 1] * y + r[i, 2] * z + t[i] for i in range(3)], axis=1)
+def _rigid(x: np.ndarray, y: np.ndarray, z: np.ndarray, transform: np.ndarray) -> np.ndarray:
+    """``[3, N]`` float32 ``R @ p + t`` of the points ``(x, y, z)`` (``[N]`` each), axis by axis.
+
+    A BLAS ``(N, 3) @ (3, 3)`` call costs 10-20x more than this on a busy 2-core CPU.
+    """
+    r = transform[:3, :3].astype(np.float32)
+    t = transform[:3, 3].astype(np.float32)
+    return np.stack([r[i, 0] * x + r[i, 1] * y + r[i, 2] * z + t[i] for i in range(3)])
 
 
 def _flat_index(grid: VoxelGridSpec, points: np.ndarray) -> np.ndarray:  # points: [N, 3] world
-    """``[N]`` C-order flat voxel index on ``grid``, -1 outside (:func:`flat_voxel_index` without a matmul)."""
-    d = points - grid.origin
-    r = grid.rotation  # grid-to-world: grid coordinate i = (d . column i) / voxel
-    x, y, z = d[:, 0], d[:, 1], d[:, 2]
-    g = [
-        np.floor((r[0, i] * x + r[1, i] * y + r[2, i] * z) / grid.voxel_size).astype(np.int64)
-        for i in range(3)
-    ]
+    """``[N]`` C-order flat voxel index on ``grid``, -1 outside (:func:`flat_voxel_index` in float32, no matmul).
+
+    Points are first moved up by ``_HIT_SNAP_M`` along every world axis, as the ray caster does.
+    """
+    o = (grid.origin - _HIT_SNAP_M).astype(np.float32)
+    r = (grid.rotation / grid.voxel_size).astype(np.float32)  # grid coordinate i = (p - o) . column i / voxel
+    x, y, z = points[:, 0] - o[0], points[:, 1] - o[1], points[:, 2] - o[2]
     nx, ny, nz = grid.shape
+    if abs(grid.rotation[2, 2] - 1.0) < 1e-12:  # yawed only (the ego grid): z is its own axis
+        coords = (r[0, 0] * x + r[1, 0] * y, r[0, 1] * x + r[1, 1] * y, r[2, 2] * z)
+    else:
+        coords = tuple(r[0, i] * x + r[1, i] * y + r[2, i] * z for i in range(3))
+    g = [np.floor(c).astype(np.int32) for c in coords]
     inside = (g[0] >= 0) & (g[0] < nx) & (g[1] >= 0) & (g[1] < ny) & (g[2] >= 0) & (g[2] < nz)
-    flat = (g[0] * ny + g[1]) * nz + g[2]
+    flat = (g[0].astype(np.int64) * ny + g[1]) * nz + g[2]
     flat[~inside] = -1
     return flat
 
@@ -211,12 +219,13 @@ _RAYS: dict[tuple, np.ndarray] = {}
 
 
 def _rays_z1(frame: Frame) -> np.ndarray:
-    """``[H * W, 2]`` float32 x and y of the camera-frame rays with z = 1, row-major (cached per intrinsics)."""
+    """``[2, H * W]`` float32 x and y of the camera-frame rays with z = 1, row-major (cached per intrinsics)."""
     from gpocc_env.core.camera import pixel_rays
 
     key = (frame.intrinsics,)
     if key not in _RAYS:
-        _RAYS[key] = pixel_rays(frame.intrinsics, normalize=False).reshape(-1, 3)[:, :2].astype(np.float32)
+        rays = pixel_rays(frame.intrinsics, normalize=False).reshape(-1, 3)[:, :2]
+        _RAYS[key] = np.ascontiguousarray(rays.T, dtype=np.float32)
     return _RAYS[key]
 
 
