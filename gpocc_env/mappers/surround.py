@@ -93,7 +93,11 @@ class SurroundMapper:
 
     def reset(self, scene_grid: VoxelGridSpec) -> None:
         self._grid = scene_grid
-        self._points, self._classes, self._frames = np.zeros((0, 3), np.float32), np.zeros(0, dtype=np.uint8), []
+        self._points, self._classes, self._frames = (
+            np.zeros((0, 3), np.float32),
+            np.zeros(0, dtype=np.uint8),
+            [],
+        )
 
     def update(self, frames: Sequence[Frame]) -> None:
         if self._grid is None:
@@ -107,7 +111,9 @@ class SurroundMapper:
             pts = _rigid(rays[0, valid] * d, rays[1, valid] * d, d, frame.cam_to_world)  # [3, N] world
             if self.needs_labels:
                 if frame.labels is None:
-                    raise ValueError("SurroundOracleMapper.update: frame has no label image (render 'labels')")
+                    raise ValueError(
+                        "SurroundOracleMapper.update: frame has no label image (render 'labels')"
+                    )
                 cls = np.asarray(frame.labels).reshape(-1)[valid]
             else:
                 cls = np.where(
@@ -153,7 +159,11 @@ class SurroundMapper:
 
     def close(self) -> None:
         self._grid = None
-        self._points, self._classes, self._frames = np.zeros((0, 3), np.float32), np.zeros(0, dtype=np.uint8), []
+        self._points, self._classes, self._frames = (
+            np.zeros((0, 3), np.float32),
+            np.zeros(0, dtype=np.uint8),
+            [],
+        )
 
     def _region(self, region: VoxelGridSpec | None) -> VoxelGridSpec:
         if self._grid is None:

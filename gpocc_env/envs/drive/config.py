@@ -141,6 +141,8 @@ class DriveConfig:
         route_points: Waypoints of the ``route`` observation.
         route_spacing: Metres between them.
         info_metrics: Score the mapper (IoU / mIoU on the ego grid) in ``info`` every step.
+        record_frames: Render depth and labels of every view even when no mapper or observation needs
+            them (:attr:`DriveEnv.frames` then carries all three; the data builder sets it).
     """
 
     split: str = "train"
@@ -158,6 +160,7 @@ class DriveConfig:
     route_points: int = 10
     route_spacing: float = 2.0
     info_metrics: bool = True
+    record_frames: bool = False
 
     def __post_init__(self) -> None:
         if self.split not in SPLITS:

@@ -434,9 +434,10 @@ class DriveEnv(gym.Env):
         for hfov in sorted({c.hfov_deg for c in NUSCENES_RIG}):
             self._renderer(hfov).set_dynamic_geometry(*soup)
         modes = ["rgb"]
-        if self.mapper is not None or "depths" in self.config.observation_keys:
+        record = self.config.record_frames
+        if self.mapper is not None or "depths" in self.config.observation_keys or record:
             modes.append("depth")
-        if self._needs_labels:
+        if self._needs_labels or record:
             modes.append("labels")
         frames = []
         for k, (cam, pose) in enumerate(
