@@ -21,6 +21,7 @@ from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracle
 from gpocc_env.metrics.occupancy import OccupancyMetrics
 from gpocc_env.render.config import RenderConfig
 from gpocc_env.render.renderer import SceneRenderer
+from gpocc_env.scenes.streets.actors import TrafficState
 from gpocc_env.scenes.streets.network import Polyline, wrap_angle
 
 IMAGE_KEYS: tuple[str, ...] = tuple(f"rgb_{c.name[4:].lower()}" for c in NUSCENES_RIG)  # rgb_front, ...
@@ -103,7 +104,10 @@ class DriveEnv(gym.Env):
     of ``route_segments`` road segments drawn as a walk over the intersections without U-turns, the
     ego on its lane ``ROUTE_START_M`` (6 m) along it, heading along the lane, at ``start_speed``
     (4 m/s); the traffic starts where the scene's seed put it. All randomness comes from
-    ``self.np_random``; the traffic moves deterministically with the scene's clock.
+    ``self.np_random``. The traffic is scripted and deterministic: every actor moves along its path
+    at its own speed and holds while the ego or another vehicle stands on its path within 8 m ahead
+    (:class:`~gpocc_env.scenes.streets.actors.TrafficState`), so it queues behind the ego and never
+    drives into it from behind; it does not yield at intersections otherwise.
 
     ## Episode end
 
@@ -181,6 +185,7 @@ class DriveEnv(gym.Env):
         self._gt: np.ndarray | None = None
         self._pred: np.ndarray | None = None
         self._actor_poses = np.zeros((0, 3))
+        self._traffic: TrafficState | None = None
 
     # --- gym API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
@@ -196,6 +201,7 @@ class DriveEnv(gym.Env):
             self._close_renderers()
             self._loaded = loaded
         self._t, self._step = 0.0, 0
+        self._traffic = TrafficState(loaded.streets.traffic)
         self._route = self._pick_route(loaded)
         (x, y), heading = self._route.at(ROUTE_START_M)
         self._ego = EgoState(float(x), float(y), float(heading), cfg.vehicle.start_speed)
@@ -213,10 +219,11 @@ class DriveEnv(gym.Env):
         dt = veh.dt / veh.substeps
         collision: str | None = None
         s_before = self._s
-        for k in range(veh.substeps):
+        for _ in range(veh.substeps):
             self._ego = bicycle_step(self._ego, steer, accel, dt, veh.wheelbase, veh.max_speed)
+            self._traffic.advance(dt, self._footprint())
             self._s, _ = self._route.project((self._ego.x, self._ego.y), self._s)
-            collision = self._collision(self._t + (k + 1) * dt)
+            collision = self._collision(self._traffic.poses())
             if collision is not None:
                 break
         self._t += veh.dt
@@ -383,7 +390,7 @@ class DriveEnv(gym.Env):
             ]
         )
 
-    def _collision(self, t: float) -> str | None:
+    def _collision(self, poses: np.ndarray) -> str | None:  # poses: [A, 3] world (x, y, yaw) of the traffic
         assert self._loaded is not None
         rect = self._footprint()
         if not self._loaded.streets.network.on_road(rect[None, :2])[0]:
@@ -393,7 +400,6 @@ class DriveEnv(gym.Env):
         if near.any() and rectangles_overlap(rect, static[near]).any():
             return "obstacle"
         traffic = self._loaded.streets.traffic
-        poses = traffic.poses(t)
         if len(poses):
             half = np.array([tpl.half_extent for tpl in traffic.templates()])
             rects = np.column_stack([poses[:, :2], half, poses[:, 2]])
@@ -429,7 +435,7 @@ class DriveEnv(gym.Env):
         """Move the traffic to the current time, draw the six views, update the mapper and the ground truth."""
         assert self._loaded is not None and self._ego is not None
         traffic = self._loaded.streets.traffic
-        self._actor_poses = traffic.poses(self._t)
+        self._actor_poses = self._traffic.poses()
         soup = traffic.soup(self._actor_poses)
         for hfov in sorted({c.hfov_deg for c in NUSCENES_RIG}):
             self._renderer(hfov).set_dynamic_geometry(*soup)

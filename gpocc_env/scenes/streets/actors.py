@@ -182,6 +182,69 @@ class Traffic:
         return self._soups[name]
 
 
+class TrafficState:
+    """The traffic of one episode: each actor's arc length, advanced step by step, keeping gaps.
+
+    A vehicle holds its position while the ego vehicle or another actor stands on its path within
+    ``gap_m`` ahead (so queues form behind the ego at a stop and nobody drives through anybody);
+    pedestrians hold while the ego is within ``gap_m`` of their path ahead. Otherwise every actor
+    moves at its own speed. Deterministic: the state depends only on the ego's positions.
+
+    Args:
+        traffic: The scene's actors (shared, not modified).
+        gap_m: Look-ahead of the gap rule, metres.
+    """
+
+    LOOK_STEP_M = 1.0
+    CLEARANCE_M = 2.2  # an obstacle this close to a look-ahead point blocks the path
+
+    def __init__(self, traffic: Traffic, gap_m: float = 8.0) -> None:
+        self.traffic = traffic
+        self.s = np.array([a.s0 for a in traffic.actors], dtype=np.float64)
+        self.gap_m = float(gap_m)
+        self._pedestrian = np.array([a.template == "pedestrian" for a in traffic.actors], dtype=bool)
+
+    def poses(self) -> np.ndarray:
+        """``[A, 3]`` world ``(x, y, yaw)`` of every actor now."""
+        out = np.zeros((len(self.s), 3))
+        for k, a in enumerate(self.traffic.actors):
+            s = self.s[k] % a.path.length if a.loop else min(self.s[k], a.path.length)
+            xy, heading = a.path.at(s)
+            out[k] = (xy[0], xy[1], float(heading))
+        return out
+
+    def advance(
+        self, dt: float, ego: np.ndarray | None = None
+    ) -> None:  # ego: [5] (cx, cy, half_x, half_y, yaw)
+        """Move every actor whose path ahead is clear by ``speed * dt`` metres.
+
+        A vehicle's or the ego's body is its centre and the centres of its front and back ends.
+        """
+        poses = self.poses()
+        ahead = np.arange(self.LOOK_STEP_M, self.gap_m + 1e-9, self.LOOK_STEP_M)
+        half = np.array([TEMPLATES[a.template].half_extent[0] for a in self.traffic.actors])
+        bodies = _body_points(poses[:, :2], poses[:, 2], half)  # [A, 3, 2]
+        ego_body = None if ego is None else _body_points(ego[None, :2], ego[None, 4], ego[None, 2])[0]
+        vehicles = np.flatnonzero(~self._pedestrian)
+        for k, a in enumerate(self.traffic.actors):
+            s = self.s[k] + ahead
+            pts, _ = a.path.at(s % a.path.length if a.loop else s)  # [L, 2]
+            blockers = [] if self._pedestrian[k] else [bodies[j] for j in vehicles if j != k]
+            if ego_body is not None:
+                blockers.append(ego_body)
+            if blockers:
+                b = np.concatenate(blockers)  # [M, 2]
+                if (np.linalg.norm(pts[:, None, :] - b[None], axis=-1) < self.CLEARANCE_M).any():
+                    continue
+            self.s[k] += a.speed * dt
+
+
+def _body_points(xy: np.ndarray, yaw: np.ndarray, half_length: np.ndarray) -> np.ndarray:
+    """``[N, 3, 2]`` centre, front and back of ``N`` bodies (``xy [N, 2]``, ``yaw [N]``, ``half_length [N]``)."""
+    d = np.stack([np.cos(yaw), np.sin(yaw)], axis=-1) * np.asarray(half_length)[:, None]
+    return np.stack([xy, xy + d, xy - d], axis=1)
+
+
 def points_in_actors(
     points: np.ndarray,  # [N, 3] world
     templates: list[ActorTemplate],

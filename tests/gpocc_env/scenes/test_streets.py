@@ -176,3 +176,22 @@ def test_actor_rasterisation_against_reference():
     assert np.array_equal(got, ref) and set(np.unique(ref)) == {0, 4, 3, 7}
     assert np.array_equal(points_in_actors(centres, templates, poses), ref)
     assert all(c in OUTDOOR_DYNAMIC_CLASSES for c in (4, 3, 7))
+
+
+def test_traffic_state_holds_behind_a_blocker_and_moves_when_clear(streets):
+    from gpocc_env.scenes.streets.actors import TrafficState
+
+    state = TrafficState(streets.traffic)
+    k = next(i for i, a in enumerate(streets.traffic.actors) if a.template == "car")
+    actor = streets.traffic.actors[k]
+    (x, y), yaw = actor.path.at(actor.s0 + 6.0)  # a parked "ego" 6 m ahead on its lane
+    ego = np.array([x, y, 2.3, 0.95, yaw])
+    s0 = state.s[k]
+    for _ in range(5):
+        state.advance(0.1, ego)
+    assert state.s[k] == s0
+    lone = TrafficState(type(streets.traffic)([actor]))  # alone on the streets, nothing blocks it
+    lone.advance(0.5, None)
+    assert lone.s[0] == pytest.approx(actor.s0 + 0.5 * actor.speed)
+    lone.advance(0.5, ego + np.array([50.0, 50.0, 0, 0, 0]))  # an ego far away does not stop it either
+    assert lone.s[0] == pytest.approx(actor.s0 + actor.speed)
