@@ -219,12 +219,19 @@ class DriveEnv(gym.Env):
         dt = veh.dt / veh.substeps
         collision: str | None = None
         s_before = self._s
-        for _ in range(veh.substeps):
+        # The traffic decides once per step (from the ego's pose at its start) and moves evenly
+        # through the substeps, at which the collisions are checked.
+        assert self._traffic is not None
+        s_traffic = self._traffic.s.copy()
+        self._traffic.advance(veh.dt, self._footprint())
+        s_next = self._traffic.s
+        for k in range(veh.substeps):
             self._ego = bicycle_step(self._ego, steer, accel, dt, veh.wheelbase, veh.max_speed)
-            self._traffic.advance(dt, self._footprint())
             self._s, _ = self._route.project((self._ego.x, self._ego.y), self._s)
-            collision = self._collision(self._traffic.poses())
+            f = (k + 1) / veh.substeps
+            collision = self._collision(self._traffic.poses(s_traffic + f * (s_next - s_traffic)))
             if collision is not None:
+                self._traffic.s = s_traffic + f * (s_next - s_traffic)
                 break
         self._t += veh.dt
         self._step += 1
@@ -396,16 +403,30 @@ class DriveEnv(gym.Env):
         if not self._loaded.streets.network.on_road(rect[None, :2])[0]:
             return "off_road"
         static = self._static_rects()
-        near = np.hypot(static[:, 0] - rect[0], static[:, 1] - rect[1]) < 15.0
+        reach = np.hypot(static[:, 2], static[:, 3]) + math.hypot(rect[2], rect[3])
+        near = np.hypot(static[:, 0] - rect[0], static[:, 1] - rect[1]) <= reach  # circles first
         if near.any() and rectangles_overlap(rect, static[near]).any():
             return "obstacle"
-        traffic = self._loaded.streets.traffic
         if len(poses):
-            half = np.array([tpl.half_extent for tpl in traffic.templates()])
-            rects = np.column_stack([poses[:, :2], half, poses[:, 2]])
-            if rectangles_overlap(rect, rects).any():
-                return "traffic"
+            half = self._traffic_half()
+            reach = np.hypot(half[:, 0], half[:, 1]) + math.hypot(rect[2], rect[3])
+            near = np.hypot(poses[:, 0] - rect[0], poses[:, 1] - rect[1]) <= reach  # circles first
+            if near.any():
+                rects = np.column_stack([poses[near, :2], half[near], poses[near, 2]])
+                if rectangles_overlap(rect, rects).any():
+                    return "traffic"
         return None
+
+    def _traffic_half(self) -> np.ndarray:
+        """``[A, 2]`` half length and half width of every moving actor."""
+        assert self._loaded is not None
+        cached = getattr(self._loaded, "_traffic_half", None)
+        if cached is None:
+            cached = np.array([t.half_extent for t in self._loaded.streets.traffic.templates()]).reshape(
+                -1, 2
+            )
+            self._loaded._traffic_half = cached  # type: ignore[attr-defined]
+        return cached
 
     def _static_rects(self) -> np.ndarray:
         assert self._loaded is not None
@@ -466,7 +487,9 @@ class DriveEnv(gym.Env):
 
     def _metrics(self) -> dict[str, float]:
         m = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
-        m.update(self.prediction(), self.ground_truth())
+        pred, gt = self.prediction(), self.ground_truth()
+        # Voxels empty in both count for no IoU (binary or per class): score the others only.
+        m.update(pred, gt, mask=(pred > 0) | (gt > 0))
         return {"iou": float(m.iou()), "miou": float(m.miou())}
 
     def _observation(self) -> dict[str, np.ndarray]:

@@ -185,10 +185,11 @@ class Traffic:
 class TrafficState:
     """The traffic of one episode: each actor's arc length, advanced step by step, keeping gaps.
 
-    A vehicle holds its position while the ego vehicle or another actor stands on its path within
-    ``gap_m`` ahead (so queues form behind the ego at a stop and nobody drives through anybody);
+    A vehicle holds its position while the ego vehicle or another vehicle stands on its path within
+    ``gap_m`` ahead (so queues form behind the ego and nobody drives into anybody from behind);
     pedestrians hold while the ego is within ``gap_m`` of their path ahead. Otherwise every actor
-    moves at its own speed. Deterministic: the state depends only on the ego's positions.
+    moves at its own speed. Deterministic: the state depends only on the ego's positions. All
+    actors are evaluated at once: their paths are concatenated into one array.
 
     Args:
         traffic: The scene's actors (shared, not modified).
@@ -196,47 +197,113 @@ class TrafficState:
     """
 
     LOOK_STEP_M = 1.0
-    CLEARANCE_M = 2.2  # an obstacle this close to a look-ahead point blocks the path
+    CLEARANCE_M = 2.2  # a body point this close to a look-ahead point blocks the path
 
     def __init__(self, traffic: Traffic, gap_m: float = 8.0) -> None:
+        actors = traffic.actors
         self.traffic = traffic
-        self.s = np.array([a.s0 for a in traffic.actors], dtype=np.float64)
+        self.s = np.array([a.s0 for a in actors], dtype=np.float64)
         self.gap_m = float(gap_m)
-        self._pedestrian = np.array([a.template == "pedestrian" for a in traffic.actors], dtype=bool)
+        self._pedestrian = np.array([a.template == "pedestrian" for a in actors], dtype=bool)
+        self._speed = np.array([a.speed for a in actors], dtype=np.float64)
+        self._loop = np.array([a.loop for a in actors], dtype=bool)
+        self._length = np.array([a.path.length for a in actors], dtype=np.float64)
+        self._half = np.array([TEMPLATES[a.template].half_extent[0] for a in actors], dtype=np.float64)
+        counts = [len(a.path.s) for a in actors]
+        self._first = (
+            np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+            if actors
+            else np.zeros(0, np.int64)
+        )
+        self._count = np.array(counts, dtype=np.int64)
+        self._pts = np.concatenate([a.path.points for a in actors]) if actors else np.zeros((0, 2))
+        self._arc = np.concatenate([a.path.s for a in actors]) if actors else np.zeros(0)
+        self._step = np.array([a.path.s[1] - a.path.s[0] if len(a.path.s) > 1 else 1.0 for a in actors])
+        self._ahead = np.arange(self.LOOK_STEP_M, self.gap_m + 1e-9, self.LOOK_STEP_M)
 
-    def poses(self) -> np.ndarray:
-        """``[A, 3]`` world ``(x, y, yaw)`` of every actor now."""
-        out = np.zeros((len(self.s), 3))
-        for k, a in enumerate(self.traffic.actors):
-            s = self.s[k] % a.path.length if a.loop else min(self.s[k], a.path.length)
-            xy, heading = a.path.at(s)
-            out[k] = (xy[0], xy[1], float(heading))
-        return out
+    def _at(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # s: [A, ...] arc length per actor
+        """``([A, ..., 2] xy, [A, ...] heading)`` of every actor's path at ``s`` (wrapped or clamped)."""
+        shape = (-1,) + (1,) * (s.ndim - 1)
+        length = self._length.reshape(shape)
+        s = np.where(self._loop.reshape(shape), np.mod(s, length), np.clip(s, 0.0, length))
+        count = self._count.reshape(shape)
+        # Paths are resampled at an even step (the last segment shorter): the segment index is s / step.
+        i = np.clip(np.floor(s / self._step.reshape(shape)).astype(np.int64), 0, count - 2)
+        i = i + self._first.reshape(shape)
+        a, b = self._pts[i], self._pts[i + 1]
+        w = ((s - self._arc[i]) / (self._arc[i + 1] - self._arc[i]))[..., None]
+        d = b - a
+        return a + w * d, np.arctan2(d[..., 1], d[..., 0])
+
+    def poses(self, s: np.ndarray | None = None) -> np.ndarray:  # s: [A] arc lengths (default: now)
+        """``[A, 3]`` world ``(x, y, yaw)`` of every actor now (or at arc lengths ``s``)."""
+        if len(self.s) == 0:
+            return np.zeros((0, 3))
+        xy, heading = self._at(self.s if s is None else np.asarray(s, dtype=np.float64))
+        return np.column_stack([xy, heading])
 
     def advance(
         self, dt: float, ego: np.ndarray | None = None
     ) -> None:  # ego: [5] (cx, cy, half_x, half_y, yaw)
         """Move every actor whose path ahead is clear by ``speed * dt`` metres.
 
-        A vehicle's or the ego's body is its centre and the centres of its front and back ends.
+        A body (a vehicle's or the ego's) is its centre and the centres of its front and back ends.
         """
+        n = len(self.s)
+        if n == 0:
+            return
         poses = self.poses()
-        ahead = np.arange(self.LOOK_STEP_M, self.gap_m + 1e-9, self.LOOK_STEP_M)
-        half = np.array([TEMPLATES[a.template].half_extent[0] for a in self.traffic.actors])
-        bodies = _body_points(poses[:, :2], poses[:, 2], half)  # [A, 3, 2]
-        ego_body = None if ego is None else _body_points(ego[None, :2], ego[None, 4], ego[None, 2])[0]
-        vehicles = np.flatnonzero(~self._pedestrian)
-        for k, a in enumerate(self.traffic.actors):
-            s = self.s[k] + ahead
-            pts, _ = a.path.at(s % a.path.length if a.loop else s)  # [L, 2]
-            blockers = [] if self._pedestrian[k] else [bodies[j] for j in vehicles if j != k]
-            if ego_body is not None:
-                blockers.append(ego_body)
-            if blockers:
-                b = np.concatenate(blockers)  # [M, 2]
-                if (np.linalg.norm(pts[:, None, :] - b[None], axis=-1) < self.CLEARANCE_M).any():
-                    continue
-            self.s[k] += a.speed * dt
+        bodies = _body_points(poses[:, :2], poses[:, 2], self._half).reshape(-1, 2)  # [3A, 2]
+        owner = np.repeat(np.arange(n), 3)
+        usable = ~self._pedestrian[owner]  # pedestrians block nobody
+        if ego is not None:
+            bodies = np.concatenate([bodies, _body_points(ego[None, :2], ego[None, 4], ego[None, 2])[0]])
+            owner = np.concatenate([owner, [-1, -1, -1]])
+            usable = np.concatenate([usable, [True, True, True]])
+        pts, _ = self._at(self.s[:, None] + self._ahead[None])  # [A, L, 2]
+        near = (
+            np.linalg.norm(pts[:, :, None, :] - bodies[None, None], axis=-1) < self.CLEARANCE_M
+        )  # [A, L, M]
+        counts = usable[None] & (owner[None] != np.arange(n)[:, None])  # [A, M]: not itself
+        counts &= ~self._pedestrian[:, None] | (owner[None] == -1)  # pedestrians only mind the ego
+        blocked = (near & counts[:, None, :]).any(axis=(1, 2))
+        self.s = np.where(blocked, self.s, self.s + self._speed * dt)
+
+
+def traffic_state_reference_step(state: TrafficState, dt: float, ego: np.ndarray | None) -> np.ndarray:
+    """Loop version of :meth:`TrafficState.advance`'s new arc lengths (for tests; the state is not changed)."""
+    actors = state.traffic.actors
+    poses = np.array(
+        [
+            [*a.path.at(_wrap(a, s))[0], a.path.at(_wrap(a, s))[1]]
+            for a, s in zip(actors, state.s, strict=True)
+        ]
+    )
+    out = state.s.copy()
+    for k, a in enumerate(actors):
+        blockers = []
+        if a.template != "pedestrian":
+            for j, b in enumerate(actors):
+                if j != k and b.template != "pedestrian":
+                    blockers += list(
+                        _body_points(
+                            poses[j : j + 1, :2], poses[j : j + 1, 2], [TEMPLATES[b.template].half_extent[0]]
+                        )[0]
+                    )
+        if ego is not None:
+            blockers += list(_body_points(ego[None, :2], ego[None, 4], ego[None, 2])[0])
+        clear = True
+        for d in state._ahead:
+            p = a.path.at(_wrap(a, state.s[k] + d))[0]
+            if any(np.linalg.norm(p - q) < state.CLEARANCE_M for q in blockers):
+                clear = False
+        if clear:
+            out[k] += a.speed * dt
+    return out
+
+
+def _wrap(actor: MovingActor, s: float) -> float:
+    return s % actor.path.length if actor.loop else min(max(s, 0.0), actor.path.length)
 
 
 def _body_points(xy: np.ndarray, yaw: np.ndarray, half_length: np.ndarray) -> np.ndarray:

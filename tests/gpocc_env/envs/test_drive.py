@@ -149,3 +149,16 @@ def test_bev_is_the_top_class_of_each_column():
             nz = np.flatnonzero(labels[i, j])
             ref[i, j] = labels[i, j, nz[-1]] if len(nz) else 0
     assert np.array_equal(bev_from_labels(labels.astype(np.uint8)), ref)
+
+
+def test_step_scores_equal_a_full_grid_count():
+    from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES
+    from gpocc_env.metrics.occupancy import OccupancyMetrics
+
+    env = gym.make("GPOcc/DriveLaneFollow-v0", **SMALL)
+    env.reset(seed=4)
+    _, _, _, _, info = env.step(1)
+    full = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
+    full.update(env.unwrapped.prediction(), env.unwrapped.ground_truth())
+    assert info["iou"] == pytest.approx(full.iou()) and info["miou"] == pytest.approx(full.miou())
+    env.close()

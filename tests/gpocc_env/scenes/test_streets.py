@@ -195,3 +195,20 @@ def test_traffic_state_holds_behind_a_blocker_and_moves_when_clear(streets):
     assert lone.s[0] == pytest.approx(actor.s0 + 0.5 * actor.speed)
     lone.advance(0.5, ego + np.array([50.0, 50.0, 0, 0, 0]))  # an ego far away does not stop it either
     assert lone.s[0] == pytest.approx(actor.s0 + actor.speed)
+
+
+def test_traffic_state_matches_its_reference(streets):
+    from gpocc_env.scenes.streets.actors import TrafficState, traffic_state_reference_step
+
+    state = TrafficState(streets.traffic)
+    k = next(i for i, a in enumerate(streets.traffic.actors) if a.template == "car")
+    (x, y), yaw = streets.traffic.actors[k].path.at(streets.traffic.actors[k].s0 + 6.0)
+    ego = np.array([x, y, 2.3, 0.95, yaw])
+    for step in range(6):
+        ref = traffic_state_reference_step(state, 0.5, ego if step % 2 == 0 else None)
+        state.advance(0.5, ego if step % 2 == 0 else None)
+        assert np.allclose(state.s, ref)
+    poses = state.poses()
+    for a, s, p in zip(streets.traffic.actors, state.s, poses, strict=True):
+        xy, heading = a.path.at(s % a.path.length if a.loop else s)
+        assert np.allclose(p[:2], xy) and np.isclose(p[2], heading)
