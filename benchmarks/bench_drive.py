@@ -10,8 +10,9 @@
    resets inside the timed loop are excluded. Printed: steps/s, and the split of a step measured on
    its own after the run (rendering the six views with the traffic, the mapper, the ground truth,
    the scores).
-2. Scores: the oracle (rendered depth and labels of the step's six views) and the depth
-   back-projection baseline (depth only, class by height) on the first ``--eval-scenes`` val
+2. Scores: the oracle (rendered depth and labels of the step's six views), the oracle with memory
+   (static classes kept from every step so far) and the depth back-projection baseline (depth
+   only, class by height) on the first ``--eval-scenes`` val
    streets, ``--eval-steps`` steps each with the same routes, every voxel of the ego grid scored
    and accumulated over all steps (SurroundOcc's protocol): IoU, mIoU and the per-class IoU in the
    paper's nuScenes table order.
@@ -89,7 +90,11 @@ def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:
 def bench_scores(scenes: int, steps: int, width: int, height: int, ego_grid: str) -> None:
     print(f"\nScores on the first {scenes} val streets, {steps} steps each, every ego-grid voxel scored:")
     rows = {}
-    for mapper in ("oracle", "backprojection"):
+    for name, mapper, kwargs in (
+        ("oracle", "oracle", {}),
+        ("oracle + memory", "oracle", {"memory": True}),
+        ("depth back-projection", "backprojection", {}),
+    ):
         m = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
         for index in range(scenes):
             env = gym.make(
@@ -98,6 +103,7 @@ def bench_scores(scenes: int, steps: int, width: int, height: int, ego_grid: str
                 scene_index=index,
                 camera={"width": width, "height": height},
                 mapper=mapper,
+                mapper_kwargs=kwargs,
                 ego_grid=ego_grid,
                 info_metrics=False,
             )
@@ -109,7 +115,7 @@ def bench_scores(scenes: int, steps: int, width: int, height: int, ego_grid: str
                 if term or trunc:
                     break
             env.close()
-        rows[mapper] = m
+        rows[name] = m
     names = OUTDOOR_CLASS_NAMES[1:]
     print("| mapper | IoU | mIoU | " + " | ".join(names) + " |")
     print("| --- | --- | --- | " + " | ".join("---" for _ in names) + " |")

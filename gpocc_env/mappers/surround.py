@@ -24,7 +24,7 @@ from typing import Literal
 
 import numpy as np
 
-from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES, OutdoorClassId
+from gpocc_env.core.classes import OUTDOOR_DYNAMIC_CLASSES, OUTDOOR_NUM_CLASSES, OutdoorClassId
 from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
@@ -33,6 +33,13 @@ from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
 SurroundLabelSource = Literal["image", "height"]
 
 _HIT_SNAP_M = 1e-3  # as RayCastConfig.hit_snap_m: a point on a voxel face goes to the voxel above it
+
+
+def sample_yawed(scene_grid: VoxelGridSpec, labels: np.ndarray, grid: VoxelGridSpec) -> np.ndarray:
+    """:func:`gpocc_env.scenes.streets.ground_truth.sample_yawed` (imported late: scenes import mappers)."""
+    from gpocc_env.scenes.streets.ground_truth import sample_yawed as sample
+
+    return sample(scene_grid, labels, grid)
 
 
 def _outdoor_rank() -> np.ndarray:
@@ -51,11 +58,15 @@ class SurroundMapperConfig:
     label_source: ``"image"`` (oracle) or ``"height"`` (depth back-projection baseline).
     ground_band_m: Points below this height (world z, metres; the road is z = 0) are ground with ``"height"``.
     pixel_stride: Free space for :meth:`SurroundMapper.observed` is traced every this many pixels.
+    memory: Keep the static classes of every step so far on the scene grid (highest priority per
+        voxel wins; the streaming upper bound); the moving classes (vehicles, people) still come from
+        the latest step only. False: the map is the latest step's.
     """
 
     label_source: SurroundLabelSource = "image"
     ground_band_m: float = 0.3
     pixel_stride: int = 8
+    memory: bool = False
 
     def __post_init__(self) -> None:
         if self.label_source not in ("image", "height"):
@@ -81,6 +92,9 @@ class SurroundMapper:
         check_known_keys(SurroundMapperConfig, kwargs)
         self.config = config or SurroundMapperConfig(**kwargs)  # type: ignore[arg-type]
         self._rank = _outdoor_rank()
+        self._dynamic = np.zeros(256, dtype=bool)
+        self._dynamic[list(OUTDOOR_DYNAMIC_CLASSES)] = True
+        self._static = np.zeros(0, dtype=np.uint8)
         self._grid: VoxelGridSpec | None = None
         self._points = np.zeros((0, 3), np.float32)  # [N, 3] world points of the latest step
         self._classes = np.zeros(0, dtype=np.uint8)  # [N] their classes
@@ -93,11 +107,11 @@ class SurroundMapper:
 
     def reset(self, scene_grid: VoxelGridSpec) -> None:
         self._grid = scene_grid
-        self._points, self._classes, self._frames = (
-            np.zeros((0, 3), np.float32),
-            np.zeros(0, dtype=np.uint8),
-            [],
-        )
+        self._points, self._classes, self._frames = np.zeros((0, 3), np.float32), np.zeros(0, np.uint8), []
+        if self.config.memory:
+            if not np.allclose(scene_grid.rotation, np.eye(3)):
+                raise ValueError("SurroundMapper(memory=True): the scene grid must be world-aligned")
+            self._static = np.zeros(scene_grid.num_voxels, dtype=np.uint8)  # [X*Y*Z] class, 0 = none
 
     def update(self, frames: Sequence[Frame]) -> None:
         if self._grid is None:
@@ -129,15 +143,43 @@ class SurroundMapper:
         self._points = np.concatenate(points, axis=1).T if points else np.zeros((0, 3), np.float32)
         self._classes = np.concatenate(classes) if classes else np.zeros(0, dtype=np.uint8)
         self._frames = list(frames)
+        if self.config.memory:
+            moving = self._dynamic[self._classes]
+            self._remember(self._points[~moving], self._classes[~moving])
+            self._points, self._classes = self._points[moving], self._classes[moving]
+
+    def _remember(
+        self, points: np.ndarray, classes: np.ndarray
+    ) -> None:  # points: [N, 3] world; classes: [N]
+        """Raise each scene-grid voxel's remembered class to the highest-priority one of its points."""
+        assert self._grid is not None
+        flat = _flat_index(self._grid, points)
+        ok = flat >= 0
+        idx, cls = flat[ok], classes[ok]
+        up = self._rank[cls] > self._rank[self._static[idx]]
+        idx, cls = idx[up], cls[up]
+        order = np.argsort(self._rank[cls], kind="stable")
+        self._static[idx[order]] = cls[order]
 
     def labels(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         """``[X, Y, Z]`` uint8 class ids on ``region`` (default: the scene grid); 0 where no point fell."""
         grid = self._region(region)
-        out = np.zeros(grid.num_voxels, dtype=np.uint8)
+        if self.config.memory:
+            assert self._grid is not None
+            static = self._static.reshape(self._grid.shape)
+            if grid == self._grid:
+                out = static.reshape(-1).copy()
+            else:
+                out = sample_yawed(self._grid, static, grid).reshape(-1)
+        else:
+            out = np.zeros(grid.num_voxels, dtype=np.uint8)
         flat = _flat_index(grid, self._points)
         inside = flat >= 0
         idx, cls = flat[inside], self._classes[inside]
         # The highest-priority class is written last (a stable radix sort of the 8-bit ranks).
+        if self.config.memory:  # only where the point outranks the remembered class
+            up = self._rank[cls] > self._rank[out[idx]]
+            idx, cls = idx[up], cls[up]
         order = np.argsort(self._rank[cls], kind="stable")
         out[idx[order]] = cls[order]
         return out.reshape(grid.shape)
@@ -159,6 +201,7 @@ class SurroundMapper:
 
     def close(self) -> None:
         self._grid = None
+        self._static = np.zeros(0, dtype=np.uint8)
         self._points, self._classes, self._frames = (
             np.zeros((0, 3), np.float32),
             np.zeros(0, dtype=np.uint8),

@@ -195,11 +195,37 @@ def rasterize_actors(
     return np.concatenate(idx_all).astype(np.int64), np.concatenate(cls_all)
 
 
+def sample_yawed(scene_grid: VoxelGridSpec, labels: np.ndarray, grid: VoxelGridSpec) -> np.ndarray:
+    """``[X, Y, Z]`` uint8: ``labels`` (``[X', Y', Z']`` on ``scene_grid``) at ``grid``'s voxel centres, nearest voxel.
+
+    ``grid`` must be yawed only and share the scene grid's voxel size (the ego grid): each of its
+    columns then maps to one scene column and each layer to one scene layer, so the lookup is per
+    column (``X * Y``), not per voxel. Centres outside the scene grid read 0.
+    """
+    _check_yawed(grid, scene_grid)
+    nx, ny, nz = grid.shape
+    v = grid.voxel_size
+    u = (np.arange(nx) + 0.5) * v
+    w = (np.arange(ny) + 0.5) * v
+    r = grid.rotation
+    wx = grid.origin[0] + r[0, 0] * u[:, None] + r[0, 1] * w[None, :]  # [X, Y] world x of the column centres
+    wy = grid.origin[1] + r[1, 0] * u[:, None] + r[1, 1] * w[None, :]
+    si = np.floor((wx - scene_grid.origin[0]) / v).astype(np.int64)
+    sj = np.floor((wy - scene_grid.origin[1]) / v).astype(np.int64)
+    sx, sy, sz = scene_grid.shape
+    inside = (si >= 0) & (si < sx) & (sj >= 0) & (sj < sy)
+    zc = grid.origin[2] + (np.arange(nz) + 0.5) * v
+    sk = np.floor((zc - scene_grid.origin[2]) / v).astype(np.int64)
+    k_ok = (sk >= 0) & (sk < sz)
+    cols = labels[np.where(inside, si, 0), np.where(inside, sj, 0)]  # [X, Y, Z']
+    out = cols[:, :, np.clip(sk, 0, sz - 1)]
+    out[:, :, ~k_ok] = 0
+    out[~inside] = 0
+    return out
+
+
 class EgoGroundTruth:
     """Samples the ground truth on the ego grid: static labels (nearest scene voxel) plus moving actors.
-
-    The ego grid is only yawed and shares the scene grid's voxel size, so each ego column maps to one
-    scene column and each ego layer to one scene layer: the lookup is per column (``X * Y``), not per voxel.
 
     Args:
         scene_grid: The world-aligned scene grid.
@@ -210,34 +236,11 @@ class EgoGroundTruth:
         if static_labels.shape != scene_grid.shape:
             raise ValueError(f"EgoGroundTruth: labels {static_labels.shape} != grid {scene_grid.shape}")
         self.scene_grid = scene_grid
-        # One empty layer on top: ego layers outside the scene grid's heights read it.
-        self._labels = np.concatenate(
-            [static_labels, np.zeros((*static_labels.shape[:2], 1), np.uint8)], axis=2
-        )
+        self._labels = static_labels
 
     def static_labels(self, grid: VoxelGridSpec) -> np.ndarray:
-        """``[X, Y, Z]`` uint8 static labels at ``grid``'s voxel centres (nearest scene voxel; 0 outside it)."""
-        _check_yawed(grid, self.scene_grid)
-        nx, ny, nz = grid.shape
-        v = grid.voxel_size
-        u = (np.arange(nx) + 0.5) * v
-        w = (np.arange(ny) + 0.5) * v
-        r = grid.rotation
-        wx = (
-            grid.origin[0] + r[0, 0] * u[:, None] + r[0, 1] * w[None, :]
-        )  # [X, Y] world x of the column centres
-        wy = grid.origin[1] + r[1, 0] * u[:, None] + r[1, 1] * w[None, :]
-        si = np.floor((wx - self.scene_grid.origin[0]) / v).astype(np.int64)
-        sj = np.floor((wy - self.scene_grid.origin[1]) / v).astype(np.int64)
-        sx, sy, sz = self.scene_grid.shape
-        inside = (si >= 0) & (si < sx) & (sj >= 0) & (sj < sy)
-        zc = grid.origin[2] + (np.arange(nz) + 0.5) * v
-        sk = np.floor((zc - self.scene_grid.origin[2]) / v).astype(np.int64)
-        sk = np.where((sk >= 0) & (sk < sz), sk, sz)  # sz: the empty layer
-        cols = self._labels[np.where(inside, si, 0), np.where(inside, sj, 0)]  # [X, Y, sz + 1]
-        out = cols[:, :, sk]
-        out[~inside] = 0
-        return out
+        """``[X, Y, Z]`` uint8 static labels at ``grid``'s voxel centres (:func:`sample_yawed`)."""
+        return sample_yawed(self.scene_grid, self._labels, grid)
 
     def labels(self, grid: VoxelGridSpec, templates: list[ActorTemplate], poses: np.ndarray) -> np.ndarray:
         """``[X, Y, Z]`` uint8 ground truth on ``grid`` with the actors at ``poses`` (``[A, 3]``)."""

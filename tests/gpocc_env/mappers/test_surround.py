@@ -69,3 +69,29 @@ def test_backprojection_baseline_classes_by_height():
     assert not base.needs_labels
     with pytest.raises(ValueError, match="label_source"):
         SurroundOracleMapper(label_source="image")  # the subclasses fix it
+
+
+def test_memory_keeps_static_classes_and_drops_moving_ones():
+    from gpocc_env.core.grid import VoxelGridSpec
+
+    scene = VoxelGridSpec(np.array([-30.0, -30.0, -1.25]), 0.5, (120, 120, 14))
+    region = EgoGridConfig(shape=(40, 40, 16)).spec(0.0, 0.0, 0.0)
+    mapper = SurroundOracleMapper(memory=True)
+    mapper.reset(scene)
+    first = _frame(5, 0.3)
+    mapper.update([first])
+    seen = mapper.labels(region)
+    second = _frame(6, 2.5)
+    mapper.update([second])
+    after = mapper.labels(region)
+    static = np.isin(seen, [int(C.DRIVEABLE_SURFACE), int(C.MANMADE)])
+    moving = np.isin(seen, [int(C.CAR), int(C.PEDESTRIAN)])
+    assert static.any() and moving.any()
+    assert (after[static] > 0).all()  # static voxels of step 1 are remembered
+    now = SurroundOracleMapper()
+    now.reset(scene)
+    now.update([second])
+    only_now = now.labels(region)
+    # a moving class survives only where the latest step put one
+    assert not np.any(np.isin(after, [4, 7]) & ~np.isin(only_now, [4, 7]))
+    assert (after > 0).sum() > (only_now > 0).sum()
