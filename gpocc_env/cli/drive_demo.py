@@ -119,7 +119,7 @@ def _plot_bev(env: object, path: np.ndarray, out: Path) -> None:  # path: [N, 2]
     import matplotlib.pyplot as plt
 
     from gpocc_env.core.classes import colorize_outdoor
-    from gpocc_env.envs.drive.env import bev_from_labels
+    from gpocc_env.envs.drive.views import bev_from_labels
 
     loaded = env._loaded  # type: ignore[attr-defined]
     grid = loaded.grid

@@ -9,13 +9,15 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES, colorize_outdoor
+from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.core.limits import MAX_OUTDOOR_SCENE_EXTENT_M
+from gpocc_env.envs.drive.collisions import CollisionChecker
 from gpocc_env.envs.drive.config import DriveConfig
 from gpocc_env.envs.drive.rig import NUSCENES_RIG, camera_poses
 from gpocc_env.envs.drive.scenes import LoadedStreets, load_streets
-from gpocc_env.envs.drive.vehicle import EgoState, bicycle_step, pure_pursuit, rectangles_overlap
+from gpocc_env.envs.drive.vehicle import EgoState, bicycle_step, pure_pursuit
+from gpocc_env.envs.drive.views import bev_from_labels, composite
 from gpocc_env.mappers.protocol import Frame, Mapper, occupancy_labels
 from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
 from gpocc_env.metrics.occupancy import OccupancyMetrics
@@ -29,14 +31,6 @@ ROUTE_START_M = 6.0  # the ego starts this far along its route (past the first i
 ROUTE_END_MARGIN_M = 3.0  # the route is complete this close to its end
 _LANE_FOLLOW_ACCEL = (0.0, 1.0, -1.0)  # discrete actions: keep speed, accelerate, brake (x max accel / brake)
 _CULL_TILE_M = 8.0  # frustum-culling cell of the street scenes (2 m, the indoor default, costs more to test)
-
-
-def bev_from_labels(labels: np.ndarray) -> np.ndarray:  # labels: [X, Y, Z] uint8
-    """``[X, Y]`` uint8: the class of the highest occupied voxel of each column, 0 where the column is empty."""
-    occupied = labels > 0
-    top = labels.shape[2] - 1 - np.argmax(occupied[:, :, ::-1], axis=2)
-    out = np.take_along_axis(labels, top[..., None], axis=2)[..., 0]
-    return np.where(occupied.any(axis=2), out, 0).astype(np.uint8)
 
 
 class DriveEnv(gym.Env):
@@ -129,8 +123,10 @@ class DriveEnv(gym.Env):
     or ``config=DriveConfig(...)``. Unknown fields are errors listing the valid ones.
     ``render_mode="rgb_array"``: :meth:`render` returns the six views (two rows of three) beside the
     mapper's and the ground truth's BEV maps. ``mapper="oracle"`` (rendered depth and labels of the
-    step's views), ``"backprojection"`` (depth only; class by height) or an object of the mapper
-    protocol over the 17 outdoor classes.
+    step's views; ``mapper_kwargs={"memory": True}`` keeps the static classes of every step so
+    far), ``"backprojection"`` (depth only; class by height) or an object of the mapper protocol over
+    the 17 outdoor classes. ``record_frames=True`` renders depth and labels of every view whatever the
+    mapper (:attr:`frames`; the data builder :mod:`perception.data.drive`).
 
     ## Version history
 
@@ -186,6 +182,7 @@ class DriveEnv(gym.Env):
         self._pred: np.ndarray | None = None
         self._actor_poses = np.zeros((0, 3))
         self._traffic: TrafficState | None = None
+        self._collisions: CollisionChecker | None = None
 
     # --- gym API ------------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict, dict]:
@@ -200,6 +197,7 @@ class DriveEnv(gym.Env):
         if self._loaded is None or loaded.streets.seed != self._loaded.streets.seed:
             self._close_renderers()
             self._loaded = loaded
+            self._collisions = CollisionChecker(loaded.streets)
         self._t, self._step = 0.0, 0
         self._traffic = TrafficState(loaded.streets.traffic)
         self._route = self._pick_route(loaded)
@@ -229,7 +227,9 @@ class DriveEnv(gym.Env):
             self._ego = bicycle_step(self._ego, steer, accel, dt, veh.wheelbase, veh.max_speed)
             self._s, _ = self._route.project((self._ego.x, self._ego.y), self._s)
             f = (k + 1) / veh.substeps
-            collision = self._collision(self._traffic.poses(s_traffic + f * (s_next - s_traffic)))
+            poses = self._traffic.poses(s_traffic + f * (s_next - s_traffic))
+            assert self._collisions is not None
+            collision = self._collisions.check(self._footprint(), poses)
             if collision is not None:
                 self._traffic.s = s_traffic + f * (s_next - s_traffic)
                 break
@@ -264,22 +264,8 @@ class DriveEnv(gym.Env):
             return None
         if not self._frames:
             raise RuntimeError("DriveEnv.render: call reset() first")
-        h = self.config.camera.height
-        rows = [np.concatenate([f.rgb for f in self._frames[i : i + 3]], axis=1) for i in (0, 3)]
-        views = np.concatenate(rows, axis=0)  # [2H, 3W, 3]
-        maps = [self.bev() if self.mapper is not None else None, bev_from_labels(self.ground_truth())]
-        tiles = [views]
-        for m in maps:
-            if m is None:
-                continue
-            img = colorize_outdoor(m[::-1, ::-1])  # forward up, left on the left
-            side = 2 * h
-            idx = (
-                (np.arange(side) * img.shape[0] // side)[:, None],
-                (np.arange(side) * img.shape[1] // side)[None],
-            )
-            tiles.append(img[idx[0], idx[1]])
-        return np.concatenate(tiles, axis=1)
+        maps = ([self.bev()] if self.mapper is not None else []) + [bev_from_labels(self.ground_truth())]
+        return composite(self._frames, maps)
 
     def close(self) -> None:
         self._close_renderers()
@@ -396,46 +382,6 @@ class DriveEnv(gym.Env):
                 ego.yaw,
             ]
         )
-
-    def _collision(self, poses: np.ndarray) -> str | None:  # poses: [A, 3] world (x, y, yaw) of the traffic
-        assert self._loaded is not None
-        rect = self._footprint()
-        if not self._loaded.streets.network.on_road(rect[None, :2])[0]:
-            return "off_road"
-        static = self._static_rects()
-        reach = np.hypot(static[:, 2], static[:, 3]) + math.hypot(rect[2], rect[3])
-        near = np.hypot(static[:, 0] - rect[0], static[:, 1] - rect[1]) <= reach  # circles first
-        if near.any() and rectangles_overlap(rect, static[near]).any():
-            return "obstacle"
-        if len(poses):
-            half = self._traffic_half()
-            reach = np.hypot(half[:, 0], half[:, 1]) + math.hypot(rect[2], rect[3])
-            near = np.hypot(poses[:, 0] - rect[0], poses[:, 1] - rect[1]) <= reach  # circles first
-            if near.any():
-                rects = np.column_stack([poses[near, :2], half[near], poses[near, 2]])
-                if rectangles_overlap(rect, rects).any():
-                    return "traffic"
-        return None
-
-    def _traffic_half(self) -> np.ndarray:
-        """``[A, 2]`` half length and half width of every moving actor."""
-        assert self._loaded is not None
-        cached = getattr(self._loaded, "_traffic_half", None)
-        if cached is None:
-            cached = np.array([t.half_extent for t in self._loaded.streets.traffic.templates()]).reshape(
-                -1, 2
-            )
-            self._loaded._traffic_half = cached  # type: ignore[attr-defined]
-        return cached
-
-    def _static_rects(self) -> np.ndarray:
-        assert self._loaded is not None
-        cached = getattr(self._loaded, "_rects", None)
-        if cached is None:
-            obs = self._loaded.streets.obstacles
-            cached = np.array([[o.cx, o.cy, o.half_x, o.half_y, o.yaw] for o in obs]).reshape(-1, 5)
-            self._loaded._rects = cached  # type: ignore[attr-defined]
-        return cached
 
     def _renderer(self, hfov: float) -> SceneRenderer:
         if hfov not in self._renderers:

@@ -5,7 +5,8 @@ its footprint on the ground) plus either a fixed pose (parked vehicles, which ar
 scene) or a path it follows at constant speed (:class:`Traffic`: vehicles along their lanes,
 pedestrians around the sidewalks of a block). Moving actors are not scene parts: the env draws them
 as the renderer's dynamic geometry and rasterises them into the ground truth at their pose of the
-step. Traffic does not react to the ego vehicle or to each other (it is scripted).
+step. :class:`Traffic` gives the free-running poses at a time; :class:`TrafficState` (what the env
+uses) advances the actors step by step and holds a vehicle while something stands on its path ahead.
 """
 
 from __future__ import annotations

@@ -12,9 +12,10 @@ import pytest
 import gpocc_env  # noqa: F401  (registers the ids)
 from gpocc_env.envs import DRIVE_ENV_IDS
 from gpocc_env.envs.drive.config import DriveConfig
-from gpocc_env.envs.drive.env import IMAGE_KEYS, bev_from_labels
+from gpocc_env.envs.drive.env import IMAGE_KEYS
 from gpocc_env.envs.drive.rig import NUSCENES_RIG, camera_poses
 from gpocc_env.envs.drive.vehicle import rectangles_overlap, rectangles_overlap_reference
+from gpocc_env.envs.drive.views import bev_from_labels
 
 SMALL = {"camera": {"width": 64, "height": 36}, "scene_pool": 1, "split": "val"}
 
