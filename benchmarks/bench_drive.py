@@ -17,7 +17,9 @@
    and accumulated over all steps (SurroundOcc's protocol): IoU, mIoU and the per-class IoU in the
    paper's nuScenes table order.
 
-NumPy is kept at one BLAS thread (``OPENBLAS_NUM_THREADS=1``, set here unless set already): on this
+The CPU time of the process (``time.process_time``; llvmpipe rasterises in the calling thread)
+is printed beside the wall-clock figure: on a machine shared with other jobs the difference is the
+time the step waited for a core. NumPy is kept at one BLAS thread (``OPENBLAS_NUM_THREADS=1``, set here unless set already): on this
 2-core machine a multi-threaded BLAS call on small matrices waits for a busy core. Figures are
 wall-clock (``time.perf_counter``); a busy machine lowers them.
 """
@@ -50,11 +52,12 @@ def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:
     u = env.unwrapped
     for _ in range(3):  # warm-up: GL contexts, caches
         env.step(u.expert_action())
-    timed, elapsed, episodes = 0, 0.0, 0
+    timed, elapsed, cpu, episodes = 0, 0.0, 0.0, 0
     while timed < steps:
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         _, _, term, trunc, _ = env.step(u.expert_action())
         elapsed += time.perf_counter() - t0
+        cpu += time.process_time() - c0
         timed += 1
         if term or trunc:
             episodes += 1
@@ -63,6 +66,10 @@ def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:
         f"Drive speed: {timed} steps in {elapsed:.2f} s = {timed / elapsed:.1f} steps/s "
         f"(six cameras {width} x {height}, oracle mapper, ego grid {u.config.ego_grid.shape}, "
         f"metrics and occupancy reward every step; {episodes} resets excluded)"
+    )
+    print(
+        f"  CPU time of this process: {1000 * cpu / timed:.1f} ms a step = {timed / cpu:.1f} steps per CPU second "
+        f"(wall-clock / CPU = {elapsed / cpu:.2f}: above 1 the step waited for a core)"
     )
     split = {
         "render + traffic + mapper update + ground truth": 0.0,
@@ -83,6 +90,26 @@ def bench_speed(steps: int, width: int, height: int, ego_grid: str) -> None:
         for k, pose in enumerate(f.cam_to_world for f in u.frames):
             renderers[0 if k != 3 else -1].render(pose, modes=("rgb", "depth", "labels"))
     split["of which the six renders alone"] = (time.perf_counter() - t0) / n
+    # The same six frames at 16 x 9 pixels: what the renders cost besides filling pixels.
+    from gpocc_env.render.config import RenderConfig
+    from gpocc_env.render.renderer import SceneRenderer
+
+    tiny = {
+        hfov: SceneRenderer(
+            u._loaded.streets.scene,
+            RenderConfig(width=16, height=9, hfov_deg=hfov, zfar=80.0, cull_tile_m=8.0),
+        )
+        for hfov in (70.0, 110.0)
+    }
+    for r in tiny.values():
+        r.render(u.frames[0].cam_to_world, modes=("rgb", "depth", "labels"))
+    t0 = time.perf_counter()
+    for _ in range(n):
+        for k, pose in enumerate(f.cam_to_world for f in u.frames):
+            tiny[110.0 if k == 3 else 70.0].render(pose, modes=("rgb", "depth", "labels"))
+    split["the same six renders at 16 x 9 px (no traffic)"] = (time.perf_counter() - t0) / n
+    for r in tiny.values():
+        r.close()
     print("  per step: " + ", ".join(f"{k} {1000 * v:.1f} ms" for k, v in split.items()))
     env.close()
 
