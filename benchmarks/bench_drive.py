@@ -136,6 +136,12 @@ def bench_scores(scenes: int, steps: int, width: int, height: int, ego_grid: str
             )
             env.reset(seed=index)
             u = env.unwrapped
+            if mapper == "oracle" and not kwargs:
+                parts = u._loaded.streets.scene.parts
+                print(
+                    f"  {u._loaded.streets.name}: {len(parts)} meshes, {sum(len(p.mesh.faces) for p in parts)} "
+                    f"triangles, {len(u._loaded.streets.traffic.actors)} moving actors"
+                )
             for _ in range(steps):
                 _, _, term, trunc, _ = env.step(u.expert_action())
                 m.update(u.prediction(), u.ground_truth())

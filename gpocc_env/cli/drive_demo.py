@@ -6,8 +6,8 @@ through a val street scene with the oracle mapper (``--mapper backprojection`` f
 baseline), prints the route progress and the mapper's IoU / mIoU on the ego grid, and writes to
 ``--out``:
 
-- ``drive.gif``: per step, the six views in two rows (front, front-left, front-right / back,
-  back-left, back-right), the mapper's BEV map and the ground truth's (ego-centred, forward up);
+- ``drive.gif``: per step, the six views in two rows (front-left, front, front-right / back-left,
+  back, back-right), the mapper's BEV map and the ground truth's (ego-centred, forward up);
 - ``bev.png``: the street map (top class of every column of the static ground truth) with the route
   and the driven path, and the last step's BEV maps of the mapper and the ground truth;
 - ``drive_summary.json``: the final figures.

@@ -121,12 +121,13 @@ class DriveEnv(gym.Env):
     ``gymnasium.make("GPOcc/Drive-v0", render_mode=None, **fields)``, ``fields`` being those of
     :class:`~gpocc_env.envs.drive.config.DriveConfig` (sub-configs as dicts: ``camera={"width": 88}``),
     or ``config=DriveConfig(...)``. Unknown fields are errors listing the valid ones.
-    ``render_mode="rgb_array"``: :meth:`render` returns the six views (two rows of three) beside the
-    mapper's and the ground truth's BEV maps. ``mapper="oracle"`` (rendered depth and labels of the
-    step's views; ``mapper_kwargs={"memory": True}`` keeps the static classes of every step so
-    far), ``"backprojection"`` (depth only; class by height) or an object of the mapper protocol over
-    the 17 outdoor classes. ``record_frames=True`` renders depth and labels of every view whatever the
-    mapper (:attr:`frames`; the data builder :mod:`perception.data.drive`).
+    ``render_mode="rgb_array"``: :meth:`render` returns the six views (front-left, front, front-right
+    over back-left, back, back-right) beside the mapper's and the ground truth's BEV maps.
+    ``mapper="oracle"`` (rendered depth and labels of the step's views; ``mapper_kwargs={"memory":
+    True}`` keeps the static classes of every step so far), ``"backprojection"`` (depth only; class
+    by height) or an object of the mapper protocol over the 17 outdoor classes.
+    ``record_frames=True`` renders depth and labels of every view whatever the mapper
+    (:attr:`frames`; the data builder :mod:`perception.data.drive`).
 
     ## Version history
 

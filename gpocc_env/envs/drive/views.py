@@ -24,8 +24,13 @@ def bev_image(bev: np.ndarray, side: int) -> np.ndarray:  # bev: [X, Y] class id
     return img[rows, cols]
 
 
+# Rig indices (front, front-left, front-right, back, back-left, back-right) in the nuScenes devkit's
+# 2 x 3 layout: front-left, front, front-right over back-left, back, back-right.
+_LAYOUT: tuple[tuple[int, int, int], ...] = ((1, 0, 2), (4, 3, 5))
+
+
 def composite(frames: list[Frame], maps: list[np.ndarray]) -> np.ndarray:  # maps: each [X, Y] class ids
-    """The six views in two rows (front, front-left, front-right / back, back-left, back-right), then the maps."""
-    rows = [np.concatenate([f.rgb for f in frames[i : i + 3]], axis=1) for i in (0, 3)]
+    """The six views in two rows (front-left, front, front-right / back-left, back, back-right), then the maps."""
+    rows = [np.concatenate([frames[i].rgb for i in row], axis=1) for row in _LAYOUT]
     views = np.concatenate(rows, axis=0)  # [2H, 3W, 3]
     return np.concatenate([views, *(bev_image(m, views.shape[0]) for m in maps)], axis=1)
