@@ -27,7 +27,8 @@ from gpocc_env.scenes.streets.actors import TrafficState
 from gpocc_env.scenes.streets.network import Polyline, wrap_angle
 
 IMAGE_KEYS: tuple[str, ...] = tuple(f"rgb_{c.name[4:].lower()}" for c in NUSCENES_RIG)  # rgb_front, ...
-ROUTE_START_M = 6.0  # the ego starts this far along its route (past the first intersection's centre)
+ROUTE_START_M = 6.0  # the ego starts at least this far along its route (past the first intersection's centre)
+ROUTE_START_SPREAD_M = 24.0  # ... and up to this much farther (uniform), along the first road segment
 ROUTE_END_MARGIN_M = 3.0  # the route is complete this close to its end
 _LANE_FOLLOW_ACCEL = (0.0, 1.0, -1.0)  # discrete actions: keep speed, accelerate, brake (x max accel / brake)
 _CULL_TILE_M = 8.0  # frustum-culling cell of the street scenes (2 m, the indoor default, costs more to test)
@@ -96,7 +97,7 @@ class DriveEnv(gym.Env):
 
     ``reset(seed=...)``: a scene among the split's first ``scene_pool`` (or ``scene_index``), a route
     of ``route_segments`` road segments drawn as a walk over the intersections without U-turns, the
-    ego on its lane ``ROUTE_START_M`` (6 m) along it, heading along the lane, at ``start_speed``
+    ego on its lane 6-30 m along it (uniform), heading along the lane, at ``start_speed``
     (4 m/s); the traffic starts where the scene's seed put it. All randomness comes from
     ``self.np_random``. The traffic is scripted and deterministic: every actor moves along its path
     at its own speed and holds while the ego or another vehicle stands on its path within 8 m ahead
@@ -176,6 +177,7 @@ class DriveEnv(gym.Env):
         self._route: Polyline | None = None
         self._ego: EgoState | None = None
         self._s = 0.0
+        self._s0 = ROUTE_START_M  # arc length of the episode's start on its route
         self._t = 0.0
         self._step = 0
         self._frames: list[Frame] = []
@@ -202,9 +204,9 @@ class DriveEnv(gym.Env):
         self._t, self._step = 0.0, 0
         self._traffic = TrafficState(loaded.streets.traffic)
         self._route = self._pick_route(loaded)
-        (x, y), heading = self._route.at(ROUTE_START_M)
+        (x, y), heading = self._route.at(self._s0)
         self._ego = EgoState(float(x), float(y), float(heading), cfg.vehicle.start_speed)
-        self._s = ROUTE_START_M
+        self._s = self._s0
         if self.mapper is not None:
             self.mapper.reset(loaded.grid)
         self._observe()
@@ -340,7 +342,8 @@ class DriveEnv(gym.Env):
         route = None
         for _ in range(20):
             route = net.lane_path(net.random_walk(self.np_random, self.config.route_segments))
-            (x, y), _ = route.at(ROUTE_START_M)
+            self._s0 = ROUTE_START_M + float(self.np_random.uniform(0.0, ROUTE_START_SPREAD_M))
+            (x, y), _ = route.at(self._s0)
             if len(poses) == 0 or np.min(np.hypot(poses[:, 0] - x, poses[:, 1] - y)) > 15.0:
                 break
         assert route is not None
@@ -471,12 +474,11 @@ class DriveEnv(gym.Env):
     def _info(self, terms: dict[str, float], collision: str | None) -> dict[str, Any]:
         assert self._route is not None and self._loaded is not None
         return {
-            "route_progress_m": float(self._s - ROUTE_START_M),
-            "route_length_m": float(self._route.length - ROUTE_START_M),
+            "route_progress_m": float(self._s - self._s0),
+            "route_length_m": float(self._route.length - self._s0),
             "route_completion": float(
                 np.clip(
-                    (self._s - ROUTE_START_M)
-                    / max(self._route.length - ROUTE_START_M - ROUTE_END_MARGIN_M, 1e-6),
+                    (self._s - self._s0) / max(self._route.length - self._s0 - ROUTE_END_MARGIN_M, 1e-6),
                     0.0,
                     1.0,
                 )
