@@ -56,3 +56,17 @@ def test_walker_turns_towards_open_space():
     depth[:, 4:] = 5.0  # open space on the right
     assert walker.act(False, depth) == 0
     assert walker.act(True, depth) == 2  # blocked: turn right
+
+
+def test_drive_demo_writes_the_six_camera_gif_and_the_bev_map(tmp_path, capsys):
+    assert parse_args(["--drive"]).mapper == "oracle" and parse_args(["--drive"]).steps == 120
+    assert main(["--drive", "--steps", "3", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "mapper oracle: IoU" in out
+    summary = json.loads((tmp_path / "drive_summary.json").read_text())
+    assert summary["steps"] == 3 and summary["route_progress_m"] > 0 and 0.0 < summary["iou"] <= 100.0
+    assert (tmp_path / "drive.gif").stat().st_size > 0 and (tmp_path / "bev.png").stat().st_size > 0
+    assert (
+        main(["--drive", "--mapper", "gpocc", "--out", str(tmp_path)]) == 2
+    )  # no checkpoint for the streets
+    assert "--mapper must be one of" in capsys.readouterr().err
