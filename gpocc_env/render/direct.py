@@ -16,7 +16,9 @@ the merged colour batches itself:
 - per frame: one uniform, one ``glMultiDrawArrays`` per batch over the cells in view, one
   ``glReadPixels`` per attachment asked for.
   The projection flips y, so GL's first framebuffer row is the image's top row: the read-back is
-  already in image order and the attachments are in the layout :mod:`.voxel_trace` indexes.
+  already in image order and the attachments are in the layout :mod:`.voxel_trace` indexes;
+- moving geometry (:meth:`DirectPass.set_dynamic`, the driving env's traffic): one more VAO,
+  re-uploaded when it changes and drawn unculled after the static batches.
 
 The projection is pyrender's ``IntrinsicsCamera.get_projection_matrix`` (then y-flipped), so both
 paths sample the same pixel centres; attachments 0 and 1 are textures, which the voxel trace reads
@@ -133,9 +135,8 @@ class DirectPass:
         self.bound_trace: object | None = None  # the voxel trace whose bindings are current (voxel_trace)
         self._program = 0
         self._fbo = 0
-        self._dynamic: tuple[int, list[int], int] | None = (
-            None  # (vao, its 3 buffers, corners) of set_dynamic
-        )
+        # set_dynamic's VAO, its 3 buffers and its corner count (moving actors), or None.
+        self._dynamic: tuple[int, list[int], int] | None = None
         try:
             self.offscreen._platform.make_current()
             self._build(merged)
