@@ -92,9 +92,9 @@ def run_drive(args: argparse.Namespace) -> int:
     (args.out / "drive_summary.json").write_text(json.dumps(summary, indent=2))
     print(f"wrote {args.out / 'bev.png'}, {args.out / 'drive_summary.json'}", end="")
     if frames:
-        import imageio.v2 as imageio
+        from gpocc_env.render.animation import write_gif
 
-        imageio.mimsave(args.out / "drive.gif", frames, duration=500 * args.gif_every, loop=0)
+        write_gif(frames, args.out / "drive.gif", fps=2.0 / args.gif_every)  # a step is 0.5 s
         print(f", {args.out / 'drive.gif'}", end="")
     print()
     return 0
