@@ -1,4 +1,4 @@
-"""Comparison of exploration policies (issue 7): coverage of random walk, forward-turn, frontier and PPO.
+"""Comparison of exploration policies: coverage of random walk, forward-turn, frontier and PPO.
 
 On held-out val scenes (split indices ``--first-scene ..``, disjoint from the training scenes and
 from the scenes ``EvalCallback`` watched), ``--steps``-step episodes, every agent from the same
@@ -145,7 +145,7 @@ def main() -> None:
     plot_curves(oracle, args.output.with_name("agents_oracle.png"))
 
     lines = [
-        "# Exploration agents: comparison of policies (issue 7)",
+        "# Exploration agents: comparison of policies",
         "",
         f"Reproduce: `{TRAIN_COMMAND}` then `PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_agents.py "
         f"--model {args.model} --episodes {args.episodes} --scenes {args.scenes} --first-scene {args.first_scene} --steps {args.steps}"

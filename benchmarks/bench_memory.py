@@ -28,7 +28,7 @@ from perception.gaussians import Gaussians, rotmat_to_quat
 from perception.memory import GaussianMemory, MemoryConfig
 
 ROOM = np.array([6.0, 5.0, 2.8])
-# (min corner, max corner, class id) of furniture boxes; classes as design.md
+# (min corner, max corner, class id) of furniture boxes; classes as docs/architecture.md
 FURNITURE = [
     ((0.5, 0.5, 0.0), (2.5, 2.0, 0.5), 6),  # bed
     ((4.0, 0.4, 0.0), (5.2, 1.2, 0.75), 8),  # table

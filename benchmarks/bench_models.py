@@ -1,4 +1,4 @@
-"""Frames per second of the GPOcc presets on this machine's CPU (issue 5 benchmark).
+"""Frames per second of the GPOcc presets on this machine's CPU.
 
 Prints, for each preset at 128 x 128 (built-in prior, randomly initialised weights):
 

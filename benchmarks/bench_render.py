@@ -4,7 +4,7 @@ Prints frames per second of ``SceneRenderer.render`` with the ``"direct"`` backe
 and the ``"pyrender"`` backend for RGB + depth, labels, depth only and RGB + depth + labels; of a
 bare pyrender scene holding the same merged meshes (same flags, camera and light) rendered with
 ``OffscreenRenderer.render``; and the time ratio of each backend's RGB + depth to the bare figure
-(target <= 1.5). Targets (issues 2, 3): ratio <= 1.5 and >= 150 frames/s at 128 x 128 for a
+(target <= 1.5). Targets: ratio <= 1.5 and >= 150 frames/s at 128 x 128 for a
 furnished room (RGB + depth, default backend); RGB + depth + labels fast enough for >= 100 env
 steps/s (the render was ~24 ms of a step with pyrender).
 

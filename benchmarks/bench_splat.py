@@ -1,6 +1,6 @@
 """Benchmark: sparse Gaussian-to-occupancy against the dense reference and the scatter floor.
 
-Setup (issue 4): 6,000 Gaussians, scales uniform in 0.02..0.10 m, random rotations, means uniform
+Setup: 6,000 Gaussians, scales uniform in 0.02..0.10 m, random rotations, means uniform
 in the 60 x 60 x 36 local grid (0.08 m voxels, yawed), m = 3, float32, torch threads as is.
 
 Figures printed:

@@ -251,3 +251,18 @@ def test_readme_points_to_the_doc() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     assert "docs/architecture.md" in readme
     assert "design.md" not in readme
+
+
+def test_code_cites_the_doc_not_outside_files_or_issue_numbers() -> None:
+    """Comments and docstrings cite documents in the repository (the project's rule)."""
+    cited_outside, issue_numbers = [], []
+    for package in ("gpocc_env", "perception", "agents", "benchmarks", "scripts"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            for n, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+                where = f"{path.relative_to(ROOT)}:{n}"
+                if "design.md" in line:
+                    cited_outside.append(where)
+                if re.search(r"\(issues? \d+|\bissues? \d+[,)]", line):
+                    issue_numbers.append(where)
+    assert cited_outside == [], "cite docs/architecture.md instead of design.md"
+    assert issue_numbers == [], "cite a document in the repository, not an issue number"

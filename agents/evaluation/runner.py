@@ -3,7 +3,7 @@
 Episode ``i`` runs on pool scene ``i % scenes`` with env seed ``seed + i`` for *every* agent, so all
 agents start from the same pose in the same scene. Per step it records the explored floor area
 (m^2) and ratio; every ``metric_every`` steps and at the end the mapper's scene-level IoU / mIoU on
-the voxels observed so far (the embodied protocol of design.md, ``ExploreEnv.metrics``).
+the voxels observed so far (the embodied protocol of docs/architecture.md, ``ExploreEnv.metrics``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Conventions shared by every package: classes, voxel grids, cameras and frames (design.md)."""
+"""Conventions shared by every package: classes, voxel grids, cameras and frames (docs/architecture.md)."""
 
 from gpocc_env.core.camera import CameraIntrinsics, opencv_to_opengl_pose, pixel_rays
 from gpocc_env.core.classes import (

@@ -1,4 +1,4 @@
-"""Pinhole camera model and frame conventions (design.md, "Conventions").
+"""Pinhole camera model and frame conventions (docs/architecture.md §3).
 
 - Camera frame: OpenCV (x right, y down, z forward). A pose is camera-to-world, 4x4.
 - pyrender uses the OpenGL camera (y up, z backward); :func:`opencv_to_opengl_pose` is the one

@@ -15,7 +15,7 @@ import numpy as np
 
 
 class ClassId(IntEnum):
-    """Occupancy class ids (design.md, "Classes")."""
+    """Occupancy class ids (docs/architecture.md §3 "Classes")."""
 
     EMPTY = 0
     CEILING = 1

@@ -1,4 +1,4 @@
-"""Voxel grids: the world-aligned scene grid and the camera-yawed local grid (design.md, "Voxel size").
+"""Voxel grids: the world-aligned scene grid and the camera-yawed local grid (docs/architecture.md §3 "Voxel size" / "Scene grid").
 
 A grid is an origin, a voxel size, a shape and a grid-to-world rotation. Voxel ``(i, j, k)`` has
 its centre at ``origin + R @ ((i, j, k) + 0.5) * voxel_size`` in the world frame (z up, metres).

@@ -1,4 +1,4 @@
-"""``GPOcc/Explore-v0``: embodied exploration that scores occupancy perception (issue 3)."""
+"""``GPOcc/Explore-v0``: embodied exploration that scores occupancy perception."""
 
 from __future__ import annotations
 
@@ -54,7 +54,7 @@ class ExploreEnv(gym.Env):
     sees it through one or several posed RGB-D cameras rendered headless. Each step the frames go to
     a mapper (``"oracle"``: rendered depth + labels back-projected; ``"gpocc"``: the learned GPOcc++;
     or None) whose occupancy feeds the ``map`` / ``occupancy`` observations, the occupancy reward and
-    the IoU / mIoU metrics against the voxelised ground truth (design.md; paper Sec. "Embodied").
+    the IoU / mIoU metrics against the voxelised ground truth (docs/architecture.md; paper Sec. "Embodied").
 
     ## Action space
 

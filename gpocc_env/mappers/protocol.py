@@ -1,4 +1,4 @@
-"""The perception protocol: how the env talks to a mapper (design.md, "What the system is").
+"""The perception protocol: how the env talks to a mapper (docs/architecture.md §1-2).
 
 A mapper turns the posed frames an agent sees into semantic occupancy on a world grid. The oracle
 mapper (back-projected rendered depth and labels) and the learned GPOcc++ mapper (perception

@@ -1,4 +1,4 @@
-"""Semantic occupancy metrics: IoU and per-class / mean IoU (design.md "Metrics").
+"""Semantic occupancy metrics: IoU and per-class / mean IoU (docs/architecture.md §3 "Metrics").
 
 True positives, false positives and false negatives are summed over a whole split (every frame
 of the monocular protocol, every scene of the embodied one) and the ratios taken at the end, not

@@ -9,7 +9,7 @@ handful of draw calls and the label frame one call per class.
   software GL the PBR fragment shader costs ~5x the whole frame. ``RenderConfig.lighting =
   "headlight"`` uses pyrender's PBR shader with a directional light that moves with the camera.
 - Depth: z-depth in metres along the camera's optical axis, float32, 0 where nothing is hit
-  (pyrender's linearisation of the depth buffer; design.md "Depth images are z-depth"). Exact at
+  (pyrender's linearisation of the depth buffer; docs/architecture.md §3 "Depth images"). Exact at
   pixel centres from the direct pass and from pyrender's label pass; with the pyrender backend and
   ``("rgb", "depth")`` alone it is read from the colour pass's multisampled buffer (one
   sub-sample: at a depth edge a pixel may carry the other side's depth).

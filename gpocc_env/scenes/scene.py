@@ -20,7 +20,7 @@ class ScenePart:
 
     Attributes:
         mesh: Triangle mesh in the world frame (z up, metres); may carry vertex colours or a texture.
-        class_id: Occupancy class, 1..11 (design.md), or 255 for unknown.
+        class_id: Occupancy class, 1..11 (docs/architecture.md), or 255 for unknown.
         instance_id: Object instance; the parts of one object (a table top and its legs) share it.
         kind: ``"solid"`` parts are filled when voxelized (furniture, objects); ``"shell"`` parts are
             voxelized as surfaces only (walls, floor, ceiling, windows).

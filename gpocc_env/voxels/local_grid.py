@@ -1,4 +1,4 @@
-"""Per-pose ground truth: the local grid's labels and the frustum / observed masks (design.md "Metrics").
+"""Per-pose ground truth: the local grid's labels and the frustum / observed masks (docs/architecture.md §3 "Metrics").
 
 - :func:`sample_local_grid`: labels of a (yawed) local grid looked up in the scene grid, voxel
   centre to the scene voxel holding it (nearest voxel centre); 255 outside the scene grid.

@@ -1,4 +1,4 @@
-"""Ground-truth semantic occupancy of a whole scene on its world-aligned grid (design.md "Voxel size").
+"""Ground-truth semantic occupancy of a whole scene on its world-aligned grid (docs/architecture.md §3 "Voxel size" / "Scene grid").
 
 Shell parts (walls, floor, ceiling, windows) are voxelized as surfaces, solid parts (furniture,
 objects) filled; where parts overlap, :mod:`gpocc_env.voxels.priority` decides. The grid covers

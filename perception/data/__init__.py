@@ -1,4 +1,4 @@
-"""Data sets from the env (issue 6): posed frames + Occ-ScanNet local ground truth, 30-frame sequences."""
+"""Data sets from the env: posed frames + Occ-ScanNet local ground truth, 30-frame sequences."""
 
 from __future__ import annotations
 

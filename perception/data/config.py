@@ -1,4 +1,4 @@
-"""Typed configuration of a data set build (issue 6, "Data").
+"""Typed configuration of a data set build.
 
 A data set is ``num_scenes`` sequences, one per procedural scene of a split, each ``frames_per_sequence``
 posed frames of a scripted walk (the EmbodiedOcc-ScanNet layout: 30 frames per scene; every frame

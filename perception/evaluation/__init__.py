@@ -1,4 +1,4 @@
-"""Evaluation (issue 6): monocular and embodied protocols, baselines, ablations, paper-layout tables."""
+"""Evaluation: monocular and embodied protocols, baselines, ablations, paper-layout tables."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The two evaluation protocols (design.md "Metrics"; paper "Datasets and Metrics").
+"""The two evaluation protocols (docs/architecture.md §3 "Metrics"; paper "Datasets and Metrics").
 
 - Monocular (Occ-ScanNet): every scored frame alone, its local 60 x 60 x 36 grid, the voxels whose
   centre projects into the image with z > 0 (the stored frustum mask).

@@ -1,7 +1,7 @@
 """A typed container of semantic 3D Gaussians (paper "Preliminaries", Gaussian Representation).
 
 Each primitive has a mean, per-axis standard deviations (scales), a rotation (unit quaternion,
-w x y z), an opacity and 11 semantic logits over the non-empty classes 1..11 (design.md,
+w x y z), an opacity and 11 semantic logits over the non-empty classes 1..11 (docs/architecture.md,
 "Classes"). Covariance is ``Sigma = R S^2 R^T`` with ``S = diag(scales)``.
 """
 

@@ -3,7 +3,7 @@
 Targets are sensor / rendered z-depth at full resolution; they are converted to range along the
 unit ray and reduced to the 1/4-resolution pixel grid of the prediction by
 :func:`perception.priors.sensor_depth.downsample_depth_to_range` (median of the valid pixels of each
-4 x 4 block), and only cells with at least one valid pixel count (design.md: "convert z-depth to
+4 x 4 block), and only cells with at least one valid pixel count (docs/architecture.md: "convert z-depth to
 range before supervising it").
 """
 

@@ -1,4 +1,4 @@
-"""Configuration of the incremental Gaussian memory (paper sec:online, design.md "GPOcc defaults")."""
+"""Configuration of the incremental Gaussian memory (paper sec:online, docs/architecture.md §3 "Memory defaults")."""
 
 from __future__ import annotations
 

@@ -1,9 +1,9 @@
-"""The typed configuration of GPOcc / GPOcc++ and its named presets (issue 5, "Switches and outputs").
+"""The typed configuration of GPOcc / GPOcc++ and its named presets.
 
 One code base with switches: GPOcc is the model without multi-image fusion and without offsets
 (paper sec:gpocc); GPOcc++ adds Ray-Conditioned Multi-Image Fusion (sec:ccmif) and Offset-Guided Ray
 Anchoring (sec:oara). The defaults follow the paper's "Implementation Details" (K = 16, tau = 0.01)
-and design.md "GPOcc defaults" (scale 0.01 + 0.07 * sigmoid), sized so that the whole model runs at
+and docs/architecture.md §3 "Model defaults" (scale 0.01 + 0.07 * sigmoid), sized so that the whole model runs at
 interactive rates on a CPU at 128 x 128.
 """
 

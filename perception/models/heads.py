@@ -1,6 +1,6 @@
 """Per-anchor MLP heads: MLP_gs (Gaussian attributes, sec:ray) and MLP_off (3D residual, sec:oara).
 
-Activations follow design.md "GPOcc defaults": scale ``0.01 + 0.07 * sigmoid`` (metres, standard
+Activations follow docs/architecture.md §3 "Model defaults": scale ``0.01 + 0.07 * sigmoid`` (metres, standard
 deviations), rotation a normalised quaternion (w, x, y, z), opacity sigmoid, 11 semantic logits
 (classes 1..11; class 0 "empty" comes from low occupancy in the splatting).
 """

@@ -1,6 +1,6 @@
 """Camera rays and Plücker coordinates as batched torch tensors (paper sec:ray and sec:ccmif).
 
-Conventions (design.md): OpenCV camera frame, intrinsics in pixels with the pixel (u, v) centred at
+Conventions (docs/architecture.md): OpenCV camera frame, intrinsics in pixels with the pixel (u, v) centred at
 (u + 0.5, v + 0.5). A feature map at ``1 / factor`` of the image resolution sees the same camera
 with every intrinsic scaled by ``1 / factor`` (``CameraIntrinsics.scaled``), so its pixel centres
 are the centres of the ``factor x factor`` image blocks.

@@ -1,6 +1,6 @@
 """Shared pieces of Gaussian-to-occupancy: per-Gaussian terms and the final 12-way composition.
 
-GaussianFormer-2's probabilistic superposition (design.md, "Numbers the anchors use"; paper
+GaussianFormer-2's probabilistic superposition (docs/architecture.md §3 "Gaussian-to-occupancy"; paper
 sec:gs2occ): for a voxel centre ``x`` and Gaussians ``i``
 
     g_i(x)   = exp(-1/2 (x - mu_i)^T Sigma_i^-1 (x - mu_i))

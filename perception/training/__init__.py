@@ -1,4 +1,4 @@
-"""Training of GPOcc / GPOcc++ (issue 6): AdamW + warm-up/cosine, two-stage temporal schedule, DDP, resume."""
+"""Training of GPOcc / GPOcc++: AdamW + warm-up/cosine, two-stage temporal schedule, DDP, resume."""
 
 from __future__ import annotations
 

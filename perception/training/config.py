@@ -1,4 +1,4 @@
-"""Typed configuration of a training run (issue 6, "Training"; paper "Implementation Details").
+"""Typed configuration of a training run (paper "Implementation Details").
 
 The paper: AdamW (weight decay 0.01), lr linearly warmed up for 1000 iterations to 2e-4 then cosine,
 gradient clipping 1.0; for temporal models a two-stage schedule: a monocular stage (current frame

@@ -1,15 +1,15 @@
 """File-level helpers of the paper's data layouts: pickles, JPEG / PNG images, millimetre depth PNGs.
 
 Conventions shared by Occ-ScanNet (ISO) and EmbodiedOcc-ScanNet, checked against the EmbodiedOcc
-loader (``dataset/dataset_scannet_online_occ.py`` of the EmbodiedOcc repository) and
-/work/shared/design.md ("The paper's indoor data layouts"):
+loader (``dataset/dataset_scannet_online_occ.py`` of the EmbodiedOcc repository); our side of each
+convention is in docs/architecture.md §3:
 
 - labels: 0 empty, 1..11 our classes (the same ids), 255 unknown;
 - per-frame labels (``target_1_4``, ``local_label``) are stored with axes 0 and 1 swapped: the
   array is indexed ``[y, x, z]`` of the world-aligned grid; the loaders ``np.transpose(1, 0, 2)`` it;
 - ``voxel_origin`` is the world position of the grid's minimum corner; voxel ``(i, j, k)`` spans
   ``voxel_origin + [i, i + 1) * 0.08`` (and likewise in y, z);
-- intrinsics: OpenCV, a pixel's centre at integer coordinates; ours put it at ``u + 0.5`` (design.md),
+- intrinsics: OpenCV, a pixel's centre at integer coordinates; ours put it at ``u + 0.5`` (docs/architecture.md),
   so ``cx_file = cx_ours - 0.5`` (and ``cy``);
 - depth: 16-bit PNG in millimetres beside the image (``<idx>.jpg`` -> ``<idx>.png``), 0 = no depth.
 """

@@ -2,7 +2,7 @@
 
 Occ-ScanNet and EmbodiedOcc-ScanNet place each frame's 60 x 60 x 36 grid axis-aligned in the world
 frame (``voxel_origin`` + index * 0.08, the loaders' ``vox2pix``), while our local grid turns with
-the camera's heading (design.md "Voxel size"). An exported frame therefore gets the world-aligned
+the camera's heading (docs/architecture.md §3 "Voxel size" / "Scene grid"). An exported frame therefore gets the world-aligned
 grid centred (in x, y) on the centre of our local grid, starting at the same height (the floor
 under the camera), its origin snapped to the scene grid's lattice so that every local voxel is one
 scene voxel; its labels are sampled from the scene ground truth and its frustum mask recomputed.
