@@ -19,7 +19,9 @@ Printed per scene:
 - ``env.render()`` (camera | mapper map | ground truth), timed every ``--render-every`` steps, outside
   the step figures;
 - the memory's size against its bound (bounded mode: at most ``cell_budget`` Gaussians per
-  0.08 m cell that holds a mean, each such cell being an observed voxel), the current and peak RSS.
+  0.08 m cell that holds a mean, each such cell being an observed voxel), the current and peak RSS
+  (each scene runs in a process of its own, so the peak is that of one episode; ``--in-process``
+  runs them all in this one).
 
 ``--torch-profile N`` also prints torch.profiler's top operators over N steps of the second window.
 Figures are wall-clock (``time.perf_counter``); a busy machine inflates them.
@@ -244,6 +246,28 @@ def _print(r: dict) -> None:
     print(f"  RSS at start {r['rss_start_mb']} MB, peak of the process so far {r['peak_rss_mb']} MB")
 
 
+def _run_in_subprocess(scene: str) -> dict:
+    """This script on ``scene`` alone, in a fresh process (its output passes through); its figures."""
+    import subprocess
+    import sys
+    import tempfile
+
+    argv, skip = [], False
+    for a in sys.argv[1:]:  # the same flags, with this one scene and a JSON file of its own
+        if skip:
+            skip = False
+        elif a in ("--scenes", "--json"):
+            skip = True
+        elif not a.startswith(("--scenes=", "--json=")):
+            argv.append(a)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "scene.json")
+        cmd = [sys.executable, __file__, *argv, "--scenes", scene, "--json", out]
+        subprocess.run(cmd, check=True)
+        with open(out) as f:
+            return json.load(f)[0]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=500)
@@ -253,6 +277,11 @@ def main() -> None:
     parser.add_argument("--torch-profile", type=int, default=0, help="profile the last N steps")
     parser.add_argument("--mapper-kwargs", default="{}", help="JSON object of GPOccMapperConfig fields")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
+    parser.add_argument(
+        "--in-process",
+        action="store_true",
+        help="run every scene in this process (default: one process each)",
+    )
     args = parser.parse_args()
     try:
         mapper_kwargs = json.loads(args.mapper_kwargs)
@@ -263,10 +292,13 @@ def main() -> None:
     if args.threads is not None:
         torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {os.cpu_count()} cpus")
-    results = [
-        run_scene(s, args.steps, args.render_every, args.torch_profile, mapper_kwargs)
-        for s in args.scenes.split(",")
-    ]
+    scenes = args.scenes.split(",")
+    if len(scenes) == 1 or args.in_process:
+        results = [
+            run_scene(s, args.steps, args.render_every, args.torch_profile, mapper_kwargs) for s in scenes
+        ]
+    else:  # one process per scene: its peak RSS is that of one episode, from a fresh start
+        results = [_run_in_subprocess(s) for s in scenes]
     if len(results) > 1:
         rate = statistics.mean(r["steps_per_s"] for r in results)
         print(f"\nmean over {len(results)} scenes: {rate:.2f} env steps/s")
