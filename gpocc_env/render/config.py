@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -47,6 +48,11 @@ class RenderConfig:
             Python. Falls back to ``"pyrender"`` with a warning when it cannot be created, and is
             not used with ``lighting="headlight"`` (pyrender's PBR shader). ``"pyrender"``: one
             pyrender pass for colour (4x multisampled) and one ``SEG`` pass for labels.
+        key_light_dir: Direction towards the baked key light (world, z up; normalised here), or None
+            for the fixed default (``gl_scene.KEY_LIGHT_DIR``). Domain randomisation of the data
+            sets varies it; ``lighting="baked"`` only.
+        key_light_strength: Scale of the baked key light's diffuse term (1 = the default shading;
+            the shade is clipped to 1). ``lighting="baked"`` only.
         cull_tile_m: The direct pass cuts each batch into square cells of this size (metres, floor
             plan) and draws only the cells whose box meets the view frustum (:mod:`.culling`; the
             image is unchanged). None: draw everything.
@@ -65,6 +71,8 @@ class RenderConfig:
     llvmpipe_threads: int = 0
     backend: RenderBackend = "direct"
     cull_tile_m: float | None = 2.0
+    key_light_dir: tuple[float, float, float] | None = None
+    key_light_strength: float = 1.0
 
     def __post_init__(self) -> None:
         if self.cull_tile_m is not None and not self.cull_tile_m > 0:
@@ -92,6 +100,16 @@ class RenderConfig:
             raise ValueError(f"RenderConfig.lighting must be one of {_LIGHTING}, got {self.lighting!r}")
         if not 0.0 <= self.ambient <= 1.0:
             raise ValueError(f"RenderConfig.ambient must be in [0, 1], got {self.ambient}")
+        if self.key_light_dir is not None:
+            d = tuple(float(v) for v in self.key_light_dir)
+            if len(d) != 3 or not math.isfinite(sum(d)) or math.hypot(*d) < 1e-9:
+                raise ValueError(
+                    f"RenderConfig.key_light_dir must be a non-zero 3-vector or None, got {self.key_light_dir}"
+                )
+            norm = math.hypot(*d)
+            object.__setattr__(self, "key_light_dir", tuple(v / norm for v in d))
+        if not (math.isfinite(self.key_light_strength) and self.key_light_strength >= 0.0):
+            raise ValueError(f"RenderConfig.key_light_strength must be >= 0, got {self.key_light_strength}")
         if self.light_intensity < 0.0:
             raise ValueError(f"RenderConfig.light_intensity must be >= 0, got {self.light_intensity}")
 

@@ -157,7 +157,13 @@ class DirectPass:
         for batch in merged.color_batches:
             if batch.class_ids is None:
                 raise RuntimeError("colour batch without class_ids (merge_scene of an older version?)")
-            colors = baked_colors(batch.colors, batch.normals, self._config.ambient)
+            colors = baked_colors(
+                batch.colors,
+                batch.normals,
+                self._config.ambient,
+                self._config.key_light_dir,
+                self._config.key_light_strength,
+            )
             tile = self._config.cull_tile_m
             soup = chunk_triangle_soup(batch.positions, tile if tile is not None else np.inf)
             o = soup.order

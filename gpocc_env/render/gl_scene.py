@@ -23,9 +23,21 @@ def baked_colors(
     colors: np.ndarray,  # [N, 4] uint8 albedo RGBA
     normals: np.ndarray,  # [N, 3] world unit normals
     ambient: float,
+    light_dir: tuple[float, float, float] | None = None,
+    strength: float = 1.0,
 ) -> np.ndarray:
-    """Albedo shaded by ``ambient + (1 - ambient) * |n . KEY_LIGHT_DIR|`` (two-sided), ``[N, 4]`` uint8."""
-    shade = ambient + (1.0 - ambient) * np.abs(normals.astype(np.float64) @ KEY_LIGHT_DIR)
+    """Albedo shaded by ``ambient + (1 - ambient) * strength * |n . l|`` (two-sided), ``[N, 4]`` uint8.
+
+    ``l`` is ``light_dir`` (unit, world) or :data:`KEY_LIGHT_DIR`; the shade is clipped to 1 only when
+    ``strength`` exceeds 1, so the default shading is unchanged bit for bit.
+    """
+    direction = KEY_LIGHT_DIR if light_dir is None else np.asarray(light_dir, dtype=np.float64)
+    diffuse = np.abs(normals.astype(np.float64) @ direction)
+    if strength != 1.0:
+        diffuse = diffuse * strength
+    shade = ambient + (1.0 - ambient) * diffuse
+    if strength > 1.0:
+        shade = np.minimum(shade, 1.0)
     out = colors.copy()
     out[:, :3] = np.clip(np.rint(colors[:, :3] * shade[:, None]), 0, 255).astype(np.uint8)
     return out
@@ -69,7 +81,11 @@ def build_color_scene(merged: MergedScene, config: RenderConfig) -> tuple[Any, A
         prim = pyrender.Primitive(
             positions=batch.positions,
             normals=batch.normals,
-            color_0=baked_colors(batch.colors, batch.normals, a) if baked else batch.colors,
+            color_0=baked_colors(
+                batch.colors, batch.normals, a, config.key_light_dir, config.key_light_strength
+            )
+            if baked
+            else batch.colors,
             texcoord_0=batch.texcoords,
             material=material,
         )

@@ -9,19 +9,21 @@ Example::
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import signal
 import time
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from perception.data.build import build_dataset
-from perception.data.config import DatasetConfig
+from perception.data.config import FOREIGN_SPLIT, DatasetConfig
+from perception.data.randomize import DomainRandomization
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     d = DatasetConfig(split="train", num_scenes=1, out_dir=".")
     p = argparse.ArgumentParser(prog="python -m perception.data.cli", description=__doc__.split("\n")[0])
-    p.add_argument("--split", required=True, choices=["train", "val", "test"])
+    p.add_argument("--split", required=True, choices=["train", "val", "test", FOREIGN_SPLIT])
     p.add_argument("--num-scenes", type=int, required=True, help="sequences (one per scene) to build")
     p.add_argument("--out", required=True, help="output folder (shards + manifest.json)")
     p.add_argument("--first-scene", type=int, default=d.first_scene)
@@ -32,6 +34,15 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--shard-size", type=int, default=d.sequences_per_shard, help="sequences per shard")
     p.add_argument("--workers", type=int, default=d.workers, help="worker processes (0 = in this process)")
     p.add_argument("--frames-between", type=int, default=d.frames_between, help="walk steps between frames")
+    p.add_argument(
+        "--randomize",
+        nargs="?",
+        const="{}",
+        default=None,
+        metavar="JSON",
+        help="domain randomisation of every sequence (perception.data.randomize.DomainRandomization); "
+        "optional JSON of its fields, e.g. '{\"hfov_deg\": [70, 90]}'",
+    )
     p.add_argument(
         "--resume", action="store_true", help="keep valid shards of an earlier build, build the rest"
     )
@@ -57,6 +68,20 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGTERM, previous)
 
 
+def _randomization(text: str | None) -> DomainRandomization | None:
+    if text is None:
+        return None
+    try:
+        values = json.loads(text)
+    except ValueError as err:
+        raise ValueError(
+            f"--randomize: not JSON ({err}); pass e.g. '{{}}' or '{{\"hfov_deg\": [70, 90]}}'"
+        ) from err
+    if not isinstance(values, dict):
+        raise ValueError(f"--randomize: expected a JSON object of DomainRandomization fields, got {text!r}")
+    return DomainRandomization.from_dict(values)
+
+
 def _build(args: argparse.Namespace) -> None:
     config = DatasetConfig(
         split=args.split,
@@ -70,6 +95,7 @@ def _build(args: argparse.Namespace) -> None:
         sequences_per_shard=args.shard_size,
         workers=args.workers,
         frames_between=args.frames_between,
+        randomize=_randomization(args.randomize),
     )
     t0 = time.perf_counter()
     path = build_dataset(config, resume=args.resume, progress=not args.no_progress)

@@ -14,6 +14,11 @@ from typing import Any
 
 from gpocc_env.core.config import check_known_keys
 from gpocc_env.scenes import SPLITS
+from perception.data.randomize import DomainRandomization
+
+# Splits a data set can be built from: the generator's, and the hand-built foreign scenes
+# (``gpocc_env.scenes.foreign``), which no generator seed makes.
+FOREIGN_SPLIT = "foreign"
 
 
 @dataclass(frozen=True)
@@ -34,6 +39,9 @@ class DatasetConfig:
         camera_height: Camera height above the floor, metres.
         pitch_deg_range: ``(lo, hi)`` camera pitch drawn once per sequence, degrees (< 0 looks down).
         frames_between: Walk steps between two kept frames (1 = every step).
+        randomize: Domain randomisation of every sequence (scene look and shape, light, camera;
+            :mod:`perception.data.randomize`), or None (default) for the plain scenes. With it the
+            camera height, pitch range and field of view above are replaced by its draws.
     """
 
     split: str
@@ -49,12 +57,21 @@ class DatasetConfig:
     camera_height: float = 1.5
     pitch_deg_range: tuple[float, float] = (-20.0, 0.0)
     frames_between: int = 2
+    randomize: DomainRandomization | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "out_dir", str(self.out_dir))
         object.__setattr__(self, "pitch_deg_range", tuple(float(p) for p in self.pitch_deg_range))
-        if self.split not in SPLITS:
-            raise ValueError(f"DatasetConfig.split must be one of {sorted(SPLITS)}, got {self.split!r}")
+        if isinstance(self.randomize, dict):
+            object.__setattr__(self, "randomize", DomainRandomization.from_dict(self.randomize))
+        if self.randomize is not None and not isinstance(self.randomize, DomainRandomization):
+            raise TypeError(
+                f"DatasetConfig.randomize must be a DomainRandomization or None, got {self.randomize!r}"
+            )
+        if self.split not in (*SPLITS, FOREIGN_SPLIT):
+            raise ValueError(
+                f"DatasetConfig.split must be one of {sorted((*SPLITS, FOREIGN_SPLIT))}, got {self.split!r}"
+            )
         for name in (
             "num_scenes",
             "frames_per_sequence",
@@ -69,10 +86,11 @@ class DatasetConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"DatasetConfig.{name} must be a non-negative int, got {v!r}")
-        if self.first_scene + self.num_scenes > len(SPLITS[self.split]):
+        available = split_size(self.split)
+        if self.first_scene + self.num_scenes > available:
             raise ValueError(
                 f"DatasetConfig: scenes {self.first_scene}..{self.first_scene + self.num_scenes - 1} exceed "
-                f"split {self.split!r} ({len(SPLITS[self.split])} scenes)"
+                f"split {self.split!r} ({available} scenes)"
             )
         if not 0.0 < self.hfov_deg < 180.0:
             raise ValueError(f"DatasetConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
@@ -94,15 +112,22 @@ class DatasetConfig:
         return range(start, min(start + self.sequences_per_shard, self.num_scenes))
 
     def content_dict(self) -> dict[str, Any]:
-        """The fields that decide the shards' bytes (``workers`` and ``out_dir`` do not)."""
+        """The fields that decide the shards' bytes (``workers`` and ``out_dir`` do not).
+
+        ``randomize`` is left out when None, so a plain build's manifest is the one builds made
+        before the option existed.
+        """
         d = self.to_dict()
         d.pop("workers")
         d.pop("out_dir")
+        if d["randomize"] is None:
+            d.pop("randomize")
         return d
 
     def to_dict(self) -> dict[str, Any]:
-        d = dataclasses.asdict(self)
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["pitch_deg_range"] = list(self.pitch_deg_range)
+        d["randomize"] = None if self.randomize is None else self.randomize.to_dict()
         return d
 
     @classmethod
@@ -114,3 +139,12 @@ class DatasetConfig:
     @property
     def out_path(self) -> Path:
         return Path(self.out_dir)
+
+
+def split_size(split: str) -> int:
+    """Scenes in ``split``: a generator split's seed range, or the foreign scenes' count."""
+    if split == FOREIGN_SPLIT:
+        from gpocc_env.scenes.foreign import FOREIGN_SCENES
+
+        return len(FOREIGN_SCENES)
+    return len(SPLITS[split])

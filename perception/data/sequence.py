@@ -8,15 +8,18 @@ scores.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from gpocc_env.core.grid import VoxelGridSpec, local_grid_for_pose
 from gpocc_env.render import RenderConfig, SceneRenderer
-from gpocc_env.scenes import scene_for_split
+from gpocc_env.scenes import SemanticScene, scene_for_split
+from gpocc_env.scenes.randomize import randomize_scene
 from gpocc_env.voxels import frustum_mask, observed_mask, sample_local_grid, voxelize_scene
-from perception.data.config import DatasetConfig
+from perception.data.config import FOREIGN_SPLIT, DatasetConfig
+from perception.data.randomize import draw_sequence, randomization_rng
 from perception.data.walk import WalkConfig, scripted_walk
 
 # Arrays of one sequence, in the order a shard stores them (name -> dtype).
@@ -49,18 +52,39 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
         The arrays of :data:`SEQUENCE_KEYS`.
     """
     scene_index = config.first_scene + sequence
-    scene = scene_for_split(config.split, scene_index)
+    scene = _split_scene(config.split, scene_index)
+    render_config = RenderConfig(width=config.image_size, height=config.image_size, hfov_deg=config.hfov_deg)
+    camera_height = config.camera_height
+    draw = None
+    if config.randomize is not None:
+        # Its own stream: the walk's stream and the generator's stay those of a plain build.
+        r_rng = randomization_rng(config.seed, sequence)
+        if r_rng.random() >= config.randomize.probability:
+            config = dataclasses.replace(config, randomize=None)
+    if config.randomize is not None:
+        draw = draw_sequence(r_rng, config.randomize)
+        scene = randomize_scene(scene, r_rng, config.randomize.scene)
+        camera_height = draw.camera_height
+        render_config = RenderConfig(
+            width=config.image_size,
+            height=config.image_size,
+            hfov_deg=draw.hfov_deg,
+            ambient=draw.ambient,
+            key_light_dir=draw.light_dir,
+            key_light_strength=draw.light_strength,
+        )
     occ = voxelize_scene(scene)
     rng = _sequence_rng(config.seed, sequence)
     pitch = math.radians(float(rng.uniform(*config.pitch_deg_range)))
+    if draw is not None:
+        pitch = draw.pitch_rad
     walk = WalkConfig(
         num_frames=config.frames_per_sequence,
         frames_between=config.frames_between,
         pitch_rad=pitch,
-        camera_height=config.camera_height,
+        camera_height=camera_height,
     )
     poses = scripted_walk(scene, rng, walk)
-    render_config = RenderConfig(width=config.image_size, height=config.image_size, hfov_deg=config.hfov_deg)
     intr = render_config.camera_intrinsics()
     t = len(poses)
     out: dict[str, list[np.ndarray]] = {
@@ -88,6 +112,15 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
     arrays["scene_labels"] = np.ascontiguousarray(occ.labels)
     arrays["scene_index"] = np.asarray(scene_index, dtype=np.int64)
     return {k: np.ascontiguousarray(arrays[k], dtype=dt) for k, dt in SEQUENCE_KEYS.items()}
+
+
+def _split_scene(split: str, index: int) -> SemanticScene:
+    """Scene ``index`` of a generator split or of the foreign scenes."""
+    if split == FOREIGN_SPLIT:
+        from gpocc_env.scenes.foreign import foreign_scene
+
+        return foreign_scene(index)
+    return scene_for_split(split, index)
 
 
 def grid_from_transform(
