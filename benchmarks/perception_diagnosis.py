@@ -2,7 +2,8 @@
 
 For each checkpoint, on a data set (val, the foreign scenes, ...):
 
-- **Embodied protocol** (the checkpoint's own mapper rule, as the evaluation scores it): per-class
+- **Embodied protocol** (by default the checkpoint's own mapper rule, as the evaluation scores it;
+  ``--rule argmax``: the paper's argmax over all 16 anchors): per-class
   IoU, the confusion matrix over the observed voxels (rows: ground truth, columns: prediction), and
   the false positives binned by their distance to the nearest truly occupied voxel (Euclidean
   distance transform of the scene's ground truth, in voxels of 0.08 m).
@@ -38,15 +39,16 @@ from scipy.ndimage import distance_transform_edt
 from gpocc_env.core.classes import CLASS_NAMES, NUM_CLASSES
 from gpocc_env.mappers.protocol import occupancy_labels
 from gpocc_env.metrics.occupancy import OccupancyMetrics
+from perception.checkpoints import load_checkpoint
 from perception.data.datasets import SequenceDataset
 from perception.evaluation.methods import (
     ModelMethod,
     _frame_tensors,
     _sensor_depth,
-    load_model,
     with_prune_tau,
 )
 from perception.evaluation.protocols import sequence_frames
+from perception.mapping import GPOccMapperConfig
 from perception.priors.sensor_depth import downsample_depth_to_range
 
 logger = logging.getLogger("perception_diagnosis")
@@ -94,10 +96,18 @@ def _per_class(metrics: OccupancyMetrics) -> dict[str, object]:
     }
 
 
-def diagnose(path: str, data: SequenceDataset, max_sequences: int, stride: int) -> dict[str, object]:
-    """Every figure of the module docstring for one checkpoint."""
-    model = load_model(path)
-    method = ModelMethod(Path(path).stem, model)
+def diagnose(
+    path: str, data: SequenceDataset, max_sequences: int, stride: int, rule: str
+) -> dict[str, object]:
+    """Every figure of the module docstring for one checkpoint.
+
+    ``rule``: ``"checkpoint"`` scores the embodied protocol with the checkpoint's ``mapper_defaults``
+    (as the evaluation does by default), ``"argmax"`` with the paper's argmax and all 16 anchors.
+    """
+    loaded = load_checkpoint(path)
+    model = loaded.model.eval()
+    settings = dict(loaded.mapper_defaults) if rule == "checkpoint" else {}
+    method = ModelMethod(Path(path).stem, model, mapper_config=GPOccMapperConfig.from_dict(settings))
     unpruned = with_prune_tau(model, 0.0)
     emb, mono = OccupancyMetrics(), OccupancyMetrics()
     fp_bins = np.zeros(len(FP_BINS), dtype=np.int64)
@@ -160,6 +170,7 @@ def diagnose(path: str, data: SequenceDataset, max_sequences: int, stride: int) 
     q = (0.05, 0.25, 0.5, 0.75, 0.95)
     return {
         "checkpoint": path,
+        "embodied_mapper_settings": settings,
         "embodied": _per_class(emb),
         "monocular": _per_class(mono),
         "fp_by_distance_voxels": dict(zip(FP_BIN_NAMES, fp_bins.tolist(), strict=True)),
@@ -194,7 +205,9 @@ def diagnose(path: str, data: SequenceDataset, max_sequences: int, stride: int) 
 
 def _print(r: dict) -> None:
     names = [CLASS_NAMES[c] for c in range(1, NUM_CLASSES)]
-    print(f"\n## {r['checkpoint']}  ({r['seconds']:.0f} s)")
+    print(
+        f"\n## {r['checkpoint']}  ({r['seconds']:.0f} s; embodied mapper settings {r['embodied_mapper_settings']})"
+    )
     for proto in ("embodied", "monocular"):
         p = r[proto]
         print(
@@ -235,12 +248,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--max-sequences", type=int, default=8)
     p.add_argument("--frame-stride", type=int, default=6)
     p.add_argument("--threads", type=int, default=1)
+    p.add_argument(
+        "--rule",
+        choices=["checkpoint", "argmax"],
+        default="checkpoint",
+        help="embodied decision rule: the checkpoint's mapper_defaults, or the paper's argmax over 16 anchors",
+    )
     p.add_argument("--out", default=None, help="JSON file for every figure")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
     torch.set_num_threads(args.threads)
     data = SequenceDataset(args.data)
-    results = [diagnose(c, data, args.max_sequences, args.frame_stride) for c in args.checkpoints]
+    results = [diagnose(c, data, args.max_sequences, args.frame_stride, args.rule) for c in args.checkpoints]
     for r in results:
         _print(r)
     if args.out:
