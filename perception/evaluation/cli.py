@@ -20,7 +20,7 @@ import sys
 from pathlib import Path
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
-from perception.data.paper import resolve_data_dir
+from perception.data.paper import add_data_format_flags, resolve_data_dir
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
 from perception.evaluation.run import (
@@ -52,19 +52,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     )
     p.add_argument("--data", required=True, help="evaluation data set folder (e.g. the val split)")
     p.add_argument("--out", required=True, help="output folder (results.md, results.json)")
-    p.add_argument(
-        "--data-format",
-        default="auto",
-        choices=["auto", "gpocc", "occscannet", "embodiedocc"],
-        help="layout of --data: ours (a manifest.json), Occ-ScanNet or EmbodiedOcc-ScanNet (imported into "
-        "our format first, once); auto detects it",
-    )
-    p.add_argument("--phase", default="val", help="split list of a paper layout to read (default: val)")
-    p.add_argument(
-        "--converted-data",
-        default=None,
-        help="where a paper layout is imported (default: <data>/gpocc_import_<phase>)",
-    )
+    add_data_format_flags(p, phase="val")
     p.add_argument(
         "--checkpoint",
         action="append",

@@ -25,7 +25,7 @@ import json
 import logging
 
 from gpocc_env.core.cli import add_debug_flag, json_object_arg, run_cli
-from perception.data.paper import resolve_data_dir
+from perception.data.paper import add_data_format_flags, resolve_data_dir
 from perception.losses import LossConfig
 from perception.models import PRESETS
 from perception.training.config import TrainConfig
@@ -37,19 +37,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m perception.training.cli", description=__doc__.split("\n")[0])
     p.add_argument("--data", required=True, help="training data set folder (perception.data manifest)")
     p.add_argument("--out", required=True, help="run folder (train_state.pt, model.pt, tb/)")
-    p.add_argument(
-        "--data-format",
-        default="auto",
-        choices=["auto", "gpocc", "occscannet", "embodiedocc"],
-        help="layout of --data: ours (a manifest.json), Occ-ScanNet or EmbodiedOcc-ScanNet (imported into "
-        "our format first, once); auto detects it",
-    )
-    p.add_argument("--phase", default="train", help="split list of a paper layout to read (default: train)")
-    p.add_argument(
-        "--converted-data",
-        default=None,
-        help="where a paper layout is imported (default: <data>/gpocc_import_<phase>)",
-    )
+    add_data_format_flags(p, phase="train")
     p.add_argument("--preset", default=d.preset, choices=PRESETS)
     p.add_argument(
         "--model", default=None, help="JSON object of GPOccConfig overrides, e.g. '{\"num_anchors\": 8}'"

@@ -11,6 +11,7 @@ from __future__ import annotations
 from perception.data.paper.convert import (
     DATA_FORMATS,
     PAPER_FORMATS,
+    add_data_format_flags,
     detect_data_format,
     export_dataset,
     import_dataset,
@@ -21,6 +22,7 @@ from perception.data.paper.world_aligned import paper_sequence
 __all__ = [
     "DATA_FORMATS",
     "PAPER_FORMATS",
+    "add_data_format_flags",
     "detect_data_format",
     "export_dataset",
     "import_dataset",

@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import argparse
 import logging
 import math
 import shutil
@@ -231,6 +232,26 @@ def write_sequences(out_dir: str | Path, sequences: list[dict[str, np.ndarray]],
                          "config": config, "num_sequences": len(sequences), "num_frames": len(sequences) * t,
                          "shards": shards})  # fmt: skip
     return out
+
+
+def add_data_format_flags(parser: argparse.ArgumentParser, phase: str) -> None:
+    """``--data-format``, ``--phase`` (default ``phase``) and ``--converted-data``: the flags of
+    :func:`resolve_data_dir`, shared by the training and evaluation command lines."""
+    parser.add_argument(
+        "--data-format",
+        default="auto",
+        choices=list(DATA_FORMATS),
+        help="layout of --data: ours (a manifest.json), Occ-ScanNet or EmbodiedOcc-ScanNet (imported into "
+        "our format first, once); auto detects it",
+    )
+    parser.add_argument(
+        "--phase", default=phase, help=f"split list of a paper layout to read (default: {phase})"
+    )
+    parser.add_argument(
+        "--converted-data",
+        default=None,
+        help="where a paper layout is imported (default: <data>/gpocc_import_<phase>)",
+    )
 
 
 def resolve_data_dir(
