@@ -143,21 +143,24 @@ def _fused_scene(frames: list[dict]) -> dict[str, np.ndarray]:
             "observed_bits": np.stack(observed)}  # fmt: skip
 
 
+# The sequence keys every layout carries per frame (the scene grid and its labels exist only in EmbodiedOcc)
+PER_FRAME_KEYS: tuple[str, ...] = (
+    "rgb",
+    "depth",
+    "labels",
+    "intrinsics",
+    "cam_to_world",
+    "local_grid_to_world",
+    "local_labels",
+    "frustum_bits",
+)
+
+
 def _sequence_arrays(
     frames: list[dict], scene_arrays: dict[str, np.ndarray], index: int
 ) -> dict[str, np.ndarray]:
-    per_frame = (
-        "rgb",
-        "depth",
-        "labels",
-        "intrinsics",
-        "cam_to_world",
-        "local_grid_to_world",
-        "local_labels",
-        "frustum_bits",
-    )
-    arrays = {k: np.stack([f[k] for f in frames]) for k in per_frame}
-    arrays.update({k: v for k, v in scene_arrays.items()})
+    arrays = {k: np.stack([f[k] for f in frames]) for k in PER_FRAME_KEYS}
+    arrays.update(scene_arrays)
     if "observed_bits" not in arrays:
         arrays["observed_bits"] = np.stack([f["observed_bits"] for f in frames])
     arrays["scene_index"] = np.asarray(index, dtype=np.int64)
