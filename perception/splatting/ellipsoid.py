@@ -47,6 +47,14 @@ def _axis_sigmas(g: Gaussians, tg: TorchGrid) -> Tensor:  # -> [N, 3] std dev al
     return ((Rl * (g.scales / tg.voxel_size).unsqueeze(-2)).square().sum(-1)).sqrt()
 
 
+def _box(
+    g: Gaussians, tg: TorchGrid, u: Tensor, config: SplatConfig
+) -> tuple[Tensor, Tensor]:  # u: [N, 3] grid coordinates -> ([N, 3] voxel of the mean, [N, 3] reach)
+    """Each Gaussian's box of voxels: its mean's voxel and the m-sigma extent along each grid axis."""
+    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()
+    return torch.floor(u).long(), reach
+
+
 def reaches_grid(
     g: Gaussians,  # world frame
     grid: VoxelGridSpec,
@@ -63,8 +71,7 @@ def reaches_grid(
     g = Gaussians(*(t.double() for t in g.tensors()))
     tg = TorchGrid.from_spec(grid, g.means.device, torch.float64)
     u = (g.means - tg.origin) @ tg.rotation / tg.voxel_size  # [N, 3] grid coordinates, voxels
-    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()
-    base = torch.floor(u).long()
+    base, reach = _box(g, tg, u, config)
     dims = torch.tensor(grid.shape, device=u.device)
     return ((base + reach >= -margin_voxels) & (base - reach <= dims - 1 + margin_voxels)).all(-1)
 
@@ -115,8 +122,7 @@ def accumulate_ellipsoid_fields(
     tg = TorchGrid.from_spec(grid, dev, torch.float64)
     u, A = _quadratic_features(g, tg)  # [N, 3] grid coordinates, [N, 3, 3] precision in voxel units
     m2 = float(config.radius_sigmas) ** 2
-    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()  # [N, 3]
-    base = torch.floor(u).long()
+    base, reach = _box(g, tg, u, config)
     dims = torch.tensor(shape, device=dev)
     lo = torch.maximum(base - reach, torch.zeros_like(base))  # [N, 3] voxel box clipped to the grid
     hi = torch.minimum(base + reach, dims - 1)
