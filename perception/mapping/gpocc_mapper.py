@@ -18,7 +18,11 @@ Culling (``cull_outside_grid``, on by default; not in the paper): a frame Gaussi
 (:func:`~perception.splatting.ellipsoid.reaches_grid`) misses the scene grid grown by one voxel puts
 nothing on the grid, so it is dropped before fusion. On this project's scenes 30-39 % of the memory
 lay outside the grid without it (predictions through doors and windows, beyond the scene's bounds),
-and every later step paid for them in the memory's fusion and budget.
+and every later step paid for them in the memory's fusion and budget. When the memory's budget
+cells are the scene grid's voxels, they are held in its dense table (:mod:`perception.memory.
+cell_table`) over the grid grown by ``DENSE_CELL_MARGIN`` (16) voxels, and culling also drops the
+frame Gaussians whose means lie beyond that margin (none did in the shipped models' episodes: the
+farthest mean of a kept Gaussian lay 8 voxels out).
 
 Free-space carving (``free_space_carving``, off by default; not in the paper, training-free): before
 a frame's Gaussians are fused, the memory Gaussians whose means that frame saw as free space - more
@@ -85,6 +89,10 @@ from perception.splatting.fields import (
 logger = logging.getLogger(__name__)
 
 OccupancyFieldMode = Literal["incremental", "splat"]
+# Voxels around the scene grid whose cells the memory indexes densely (culling): a frame Gaussian
+# whose mean lies farther out reaches the grid only with a box over 16 voxels (1.28 m at 0.08 m);
+# none of the shipped models' frames on the apartment had a mean more than 8 voxels out
+DENSE_CELL_MARGIN: int = 16
 OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
 
 
@@ -226,7 +234,7 @@ class GPOccMapper:
         """Start an episode on ``scene_grid``: empty memory, empty cache, nothing observed."""
         self._grid = scene_grid
         self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
-        self.memory.reset(cell_origin=self._budget_cell_origin(scene_grid))
+        self.memory.reset(*self._budget_cells(scene_grid))
         self.field.reset(scene_grid)
         self.model.reset_stream()
         self.invalidate()
@@ -256,7 +264,8 @@ class GPOccMapper:
             if self._ray_group > 1:
                 frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
             if self.config.cull_outside_grid:  # one voxel of margin: the merge radius is smaller
-                frame_gaussians = frame_gaussians[reaches_grid(frame_gaussians, grid, splat, 1)]
+                keep = reaches_grid(frame_gaussians, grid, splat, 1)
+                frame_gaussians = frame_gaussians[keep & self.memory.in_cell_box(frame_gaussians.means)]
             self.memory.update(frame_gaussians)
             idx = frustum_observed_indices(  # the evidence only grows: test the voxels not yet observed
                 grid,
@@ -332,13 +341,23 @@ class GPOccMapper:
             self.field.rebuild(self.memory.gaussians)
 
     # --- internals ------------------------------------------------------------------------------------
-    def _budget_cell_origin(self, grid: VoxelGridSpec) -> np.ndarray | None:
-        """The scene grid's origin when its voxels can be the memory's budget cells (same size, axis-aligned)."""
+    def _budget_cells(self, grid: VoxelGridSpec) -> tuple[np.ndarray | None, tuple[int, int, int] | None]:
+        """The memory's budget cells: ``(origin, box)`` for :meth:`GaussianMemory.reset`.
+
+        When the scene grid's voxels can be the budget cells (same size, axis-aligned), the cells are
+        the grid grown by :data:`DENSE_CELL_MARGIN` voxels on every side, in the memory's dense
+        table (culling then also drops the frame Gaussians whose means lie beyond that margin);
+        otherwise the world lattice and the cell hashes.
+        """
         aligned = np.allclose(grid.rotation, np.eye(3))
         if aligned and math.isclose(grid.voxel_size, self.config.memory.cell_size, rel_tol=1e-9):
-            return grid.origin
+            if not (self.config.cull_outside_grid and self.config.memory.mode == "bounded"):
+                return grid.origin, None
+            m = DENSE_CELL_MARGIN
+            box = tuple(int(n) + 2 * m for n in grid.shape)
+            return grid.origin - m * grid.voxel_size, box
         logger.info("memory budget cells stay on the world lattice (scene grid %s)", grid)
-        return None
+        return None, None
 
     def _check_ray_budget(self) -> int:
         """Anchors merged into each kept one (1: all kept); checks the model can be budgeted per ray."""

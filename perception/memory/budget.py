@@ -18,6 +18,7 @@ import torch
 from torch import Tensor
 
 from perception.memory.cell_hash import CellHash
+from perception.memory.cell_table import DenseCellTable
 
 
 def plan_budget_merges(
@@ -61,3 +62,51 @@ def plan_budget_merges(
     )
     target = candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
     return absorbed, target
+
+
+def plan_table_merges(
+    table: DenseCellTable,
+    incoming: Tensor,  # [n] distinct slots that entered or moved into a cell this update (not in the table)
+    incoming_cells: Tensor,  # [n] their flat cells
+    means_of: Callable[[Tensor], Tensor],  # [n] slots -> [n, 3] means
+    strength_of: Callable[[Tensor], Tensor],  # [n] slots -> [n] strength (higher is kept)
+) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    """:func:`plan_budget_merges` on the dense table: the same rule, and the rows after it.
+
+    The members of a touched cell are its row (at most ``budget``, from the last update) and the
+    incoming slots of that cell; the strongest ``budget`` are kept (all when there are fewer) and
+    each other one merges into its nearest kept member of the cell.
+
+    Returns:
+        ``(absorbed [A], target [A], cells [T], rows [T, budget])``: the merges, and the touched
+        cells with their kept members (strongest first, -1 padded) for
+        :meth:`~perception.memory.cell_table.DenseCellTable.set_rows`.
+    """
+    budget = table.budget
+    cells, inverse = torch.unique(incoming_cells, return_inverse=True)
+    existing = table.members(cells)  # [T, budget]
+    valid = existing >= 0
+    member = torch.cat([existing[valid], incoming])
+    cell_index = torch.cat(
+        [torch.arange(cells.numel(), device=cells.device).unsqueeze(1).expand_as(existing)[valid], inverse]
+    )
+    strength = strength_of(member)
+    order = torch.argsort(-strength, stable=True)
+    order = order[torch.argsort(cell_index[order], stable=True)]  # by cell, strongest first
+    cell_sorted, member_sorted = cell_index[order], member[order]
+    start = torch.ones_like(cell_sorted, dtype=torch.bool)
+    start[1:] = cell_sorted[1:] != cell_sorted[:-1]
+    positions = torch.arange(cell_sorted.numel(), device=cell_sorted.device)
+    rank = positions - torch.cummax(torch.where(start, positions, torch.zeros_like(positions)), 0).values
+    kept = rank < budget
+    rows = torch.full((cells.numel(), budget), -1, dtype=torch.long, device=cells.device)
+    rows[cell_sorted[kept], rank[kept]] = member_sorted[kept]
+    absorbed = member_sorted[~kept]
+    if absorbed.numel() == 0:
+        return absorbed, absorbed, cells, rows
+    candidates = rows[cell_sorted[~kept]]  # [A, budget], all kept: an over-budget cell is full
+    dist = (means_of(candidates.reshape(-1)).view(-1, budget, 3) - means_of(absorbed).unsqueeze(1)).norm(
+        dim=-1
+    )
+    target = candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
+    return absorbed, target, cells, rows

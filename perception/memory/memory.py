@@ -14,6 +14,12 @@ Per frame (its Gaussians already transformed to the world frame with the camera 
    "not assigned" and is inserted.
 4. Bounded mode only: the per-cell budget (:mod:`perception.memory.budget`).
 
+Cell indices: two :class:`~perception.memory.cell_hash.CellHash` (search cells of ``2 epsilon``
+and budget cells), the reference, work anywhere. In the bounded mode, :meth:`GaussianMemory.reset`
+with ``cell_box`` puts the budget cells of a box in a dense table instead
+(:mod:`perception.memory.cell_table`), which serves the neighbour search too; the frames' means
+must then lie inside the box. Both give the same memory up to the order of exact ties.
+
 The cost of an update grows with the frame's Gaussians (and the memory Gaussians near them), not
 with the memory's size: storage grows by doubling, the hashes are updated incrementally, and dead
 slots are compacted only when they outnumber the live ones (amortised).
@@ -36,8 +42,9 @@ from torch import Tensor
 
 from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
-from perception.memory.budget import plan_budget_merges
+from perception.memory.budget import plan_budget_merges, plan_table_merges
 from perception.memory.cell_hash import CellHash
+from perception.memory.cell_table import DenseCellTable
 from perception.memory.config import DEFAULT_MEMORY_CONFIG, MemoryConfig
 from perception.memory.fusion import fuse_into_memory, merge_by_moments
 from perception.memory.neighbours import nearest_k_per_group, radius_pairs, search_cell_keys
@@ -94,15 +101,21 @@ class GaussianMemory:
         self._search = CellHash(self.device)
         self._budget = CellHash(self.device) if config.mode == "bounded" else None
         self._cell_origin = torch.zeros(3, dtype=torch.float64, device=self.device)
+        self._table: DenseCellTable | None = None  # the dense twin of both hashes (reset's cell_box)
 
     # --- state -----------------------------------------------------------------------------------
-    def reset(self, cell_origin: Sequence[float] | None = None) -> None:
+    def reset(
+        self, cell_origin: Sequence[float] | None = None, cell_box: Sequence[int] | None = None
+    ) -> None:
         """Forget every Gaussian (a new episode).
 
         Args:
             cell_origin: World point the budget cells are aligned to (bounded mode), e.g. the scene
                 grid's origin, so that the cells are the grid's voxels and the budget bounds the
                 Gaussians per voxel; None: the world origin.
+            cell_box: Bounded mode: ``(nx, ny, nz)`` budget cells from ``cell_origin`` held in a
+                dense table (module docstring); every frame's means must then lie in that box.
+                None: the cell hashes, anywhere.
         """
         origin = [0.0, 0.0, 0.0] if cell_origin is None else [float(v) for v in cell_origin]
         if len(origin) != 3 or not all(math.isfinite(v) for v in origin):
@@ -114,6 +127,22 @@ class GaussianMemory:
         self._search.clear()
         if self._budget is not None:
             self._budget.clear()
+        self._table = None
+        if cell_box is not None:
+            box = tuple(int(n) for n in cell_box)
+            if self._budget is None or len(box) != 3 or min(box) < 1:
+                raise ValueError(
+                    "GaussianMemory.reset: cell_box needs the bounded mode and 3 positive cell counts, "
+                    f"got {cell_box!r} in mode {self.config.mode!r}"
+                )
+            if not self.config.cell_size >= self._search_cell:
+                raise ValueError(
+                    f"GaussianMemory.reset: cell_box needs cell_size >= 2 merge_radius, got "
+                    f"{self.config.cell_size} and {self.config.merge_radius}"
+                )
+            self._table = DenseCellTable(
+                self._cell_origin, self.config.cell_size, box, self.config.cell_budget, self.device
+            )
 
     def __len__(self) -> int:
         return self._store.num_alive
@@ -127,6 +156,12 @@ class GaussianMemory:
     def means(self) -> Tensor:  # -> [N, 3] world, in the order of :attr:`gaussians`
         """The memory Gaussians' means alone, a copy (cheaper than :attr:`gaussians` when only they are needed)."""
         return self._store.means(self._store.alive_indices())
+
+    def in_cell_box(self, means: Tensor) -> Tensor:  # [N, 3] world -> [N] bool
+        """Which means :meth:`update` accepts: those inside the dense cell box (all without one)."""
+        if self._table is None:
+            return torch.ones(means.shape[0], dtype=torch.bool, device=means.device)
+        return self._table.cells_of(means.to(self.device))[1].to(means.device)
 
     def take_changes(self) -> tuple[Gaussians, Gaussians]:
         """``(gone, appeared)``: the Gaussians' old values that changed or went away, and the current
@@ -149,6 +184,8 @@ class GaussianMemory:
             raise TypeError(f"GaussianMemory.update expects Gaussians, got {type(frame_gaussians).__name__}")
         new = frame_gaussians.validate().detach().to(device=self.device, dtype=self.dtype)
         cfg = self.config
+        if self._table is not None:
+            return self._update_in_table(new, t0)
         with torch.no_grad():
             mem_idx, new_idx, dist = radius_pairs(
                 new.means, self._store.means, self._search, cfg.merge_radius, self._search_cell
@@ -182,6 +219,64 @@ class GaussianMemory:
         logger.debug("memory update: %s", stats)
         return stats
 
+    def _update_in_table(self, new: Gaussians, t0: float) -> UpdateStats:
+        """:meth:`update` with the dense cell table: the same steps, the table for both indices."""
+        assert self._table is not None
+        table, cfg = self._table, self.config
+        with torch.no_grad():
+            new_cells, inside = table.cells_of(new.means)
+            if not bool(inside.all()):
+                raise ValueError(
+                    f"GaussianMemory.update: {int((~inside).sum())} of {len(new)} means lie outside the "
+                    f"dense cell box {table.shape} (reset's cell_box); cull them first"
+                )
+            point, member = table.ball_candidates(new.means, cfg.merge_radius)
+            dist = (self._store.means(member) - new.means[point]).norm(dim=-1)
+            close = dist <= cfg.merge_radius
+            mem_idx, new_idx, dist = member[close], point[close], dist[close]
+            keep = nearest_k_per_group(mem_idx, dist, cfg.max_neighbours)
+            mem_idx, new_idx = mem_idx[keep], new_idx[keep]
+            fused_slots, target = torch.unique(mem_idx, return_inverse=True)
+            fused_cells = fused_slots
+            if fused_slots.numel():
+                fused = fuse_into_memory(self._store.read(fused_slots), new[new_idx], target, cfg.gamma)
+                self._store.write(fused_slots, fused)
+                table.remove(fused_slots)  # a fused mean may move to another cell: it comes in again
+                fused_cells = table.cells_of(fused.means)[0]
+            assigned = torch.zeros(len(new), dtype=torch.bool, device=self.device)
+            assigned[new_idx] = True
+            inserted = new[~assigned]
+            slots = self._store.append(inserted)
+            incoming = torch.cat([fused_slots, slots])
+            merged = 0
+            if incoming.numel():
+                absorbed, into, cells, rows = plan_table_merges(
+                    table,
+                    incoming,
+                    torch.cat([fused_cells, new_cells[~assigned]]),
+                    self._store.means,
+                    self._strength,
+                )
+                if absorbed.numel():
+                    keep_slots, local = torch.unique(into, return_inverse=True)
+                    self._store.write(
+                        keep_slots,
+                        merge_by_moments(self._store.read(keep_slots), self._store.read(absorbed), local),
+                    )
+                    self._store.remove(absorbed)
+                    merged = int(absorbed.numel())
+                table.set_rows(cells, rows)  # a merged mean stays in its cell (cell_table.py)
+            self._maybe_compact()
+        return UpdateStats(
+            num_new=len(new),
+            num_pairs=int(mem_idx.numel()),
+            num_fused=int(fused_slots.numel()),
+            num_inserted=len(inserted),
+            num_budget_merged=merged,
+            memory_size=len(self),
+            seconds=time.perf_counter() - t0,
+        )
+
     def drop(self, mask: Tensor) -> int:
         """Remove the Gaussians where ``mask`` is set; returns how many.
 
@@ -197,9 +292,12 @@ class GaussianMemory:
         gone = slots[mask.to(slots.device)]
         if gone.numel():
             self._store.remove(gone)
-            self._search.remove(gone)
-            if self._budget is not None:
-                self._budget.remove(gone)
+            if self._table is not None:
+                self._table.remove(gone)
+            else:
+                self._search.remove(gone)
+                if self._budget is not None:
+                    self._budget.remove(gone)
             self._maybe_compact()
         return int(gone.numel())
 
@@ -241,7 +339,10 @@ class GaussianMemory:
         """Squeeze dead slots once they outnumber live ones (amortised O(1) per removal)."""
         if self._store.num_dead <= max(_MIN_COMPACT, self._store.num_alive):
             return
-        self._store.compact()
+        old_of_new = self._store.compact()
+        if self._table is not None:
+            self._table.renumber(old_of_new)
+            return
         slots = torch.arange(self._store.size, device=self.device)
         means = self._store.means(slots)
         self._search.clear()

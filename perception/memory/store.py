@@ -83,16 +83,16 @@ class GaussianStore:
 
     def read(self, idx: Tensor) -> Gaussians:
         """The Gaussians in slots ``idx``."""
-        return Gaussians(**{name: self._buffers[name][idx] for name in _WIDTHS})
+        return Gaussians(**{name: self._buffers[name].index_select(0, idx) for name in _WIDTHS})
 
     def write(self, idx: Tensor, g: Gaussians) -> None:
         """Overwrite slots ``idx`` with ``g``."""
         self._remember(idx)
         for f in fields(Gaussians):
-            self._buffers[f.name][idx] = getattr(g, f.name).to(self.dtype)
+            self._buffers[f.name].index_copy_(0, idx, getattr(g, f.name).to(self.dtype))
 
     def means(self, idx: Tensor) -> Tensor:  # -> [n, 3]
-        return self._buffers["means"][idx]
+        return self._buffers["means"].index_select(0, idx)  # index_select: ~3x a gather by []
 
     def remove(self, idx: Tensor) -> None:
         """Flag slots dead (they keep their index until :meth:`compact`)."""
