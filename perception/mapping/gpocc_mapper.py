@@ -60,6 +60,7 @@ that changes ``mapper.memory`` directly must call :meth:`invalidate` (and, in th
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Sequence
@@ -114,6 +115,10 @@ class GPOccMapperConfig:
         docstring).
     free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
     carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
+    splat_radius_sigmas: The cut-off ``m`` (sigmas) of the mapper's splat - running field, culling
+        and the region queries - or None for the model's own (``SplatConfig.radius_sigmas``, 3 as
+        in GaussianFormer-2). A smaller ``m`` keeps ``(m / 3)^3`` of the pairs; the pairs it drops
+        have ``g < exp(-m^2 / 2)``.
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
         a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
         ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
@@ -129,6 +134,7 @@ class GPOccMapperConfig:
     cull_outside_grid: bool = True
     free_space_carving: bool = False
     carving_margin: float = 0.24
+    splat_radius_sigmas: float | None = None
     occupancy_threshold: float | None = None
 
     def __post_init__(self) -> None:
@@ -150,6 +156,11 @@ class GPOccMapperConfig:
         if not self.carving_margin >= 0:
             raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
         check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
+        m = self.splat_radius_sigmas
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not 1.0 <= m <= 5.0):
+            raise ValueError(
+                f"GPOccMapperConfig.splat_radius_sigmas must be None or a number of sigmas in [1, 5], got {m!r}"
+            )
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         n = self.anchors_per_ray
@@ -193,7 +204,10 @@ class GPOccMapper:
         self.memory = GaussianMemory(self.config.memory, device=self.device, track_changes=self.incremental)
         self._grid: VoxelGridSpec | None = None
         self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
-        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
+        m = self.config.splat_radius_sigmas
+        splat = self.model.config.splat
+        self.splat = splat if m is None else dataclasses.replace(splat, radius_sigmas=float(m))
+        self.field = OccupancyField(self.splat, self.config.occupancy_threshold)
         self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
         self.steps = 0
 
@@ -248,7 +262,7 @@ class GPOccMapper:
         frames = sorted(frames, key=lambda f: f.camera_index)  # a stable view order for the cache
         images, intrinsics, poses, depth, intr_objs = self._batch(frames)
         sensor = self.model.config.prior == "sensor_depth"
-        splat = self.model.config.splat
+        splat = self.splat
         with torch.inference_mode():
             out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
         self.invalidate()
@@ -328,7 +342,7 @@ class GPOccMapper:
         self.model.reset_stream()
         self.memory.reset()
         self.invalidate()
-        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
+        self.field = OccupancyField(self.splat, self.config.occupancy_threshold)
         self._grid = None
         self._observed = np.zeros(0, dtype=bool)
 
@@ -351,7 +365,9 @@ class GPOccMapper:
         """
         aligned = np.allclose(grid.rotation, np.eye(3))
         if aligned and math.isclose(grid.voxel_size, self.config.memory.cell_size, rel_tol=1e-9):
-            if not (self.config.cull_outside_grid and self.config.memory.mode == "bounded"):
+            memory = self.config.memory
+            dense = memory.mode == "bounded" and memory.cell_size >= 2.0 * memory.merge_radius
+            if not (self.config.cull_outside_grid and dense):  # the table serves the search too
                 return grid.origin, None
             m = DENSE_CELL_MARGIN
             box = tuple(int(n) + 2 * m for n in grid.shape)
@@ -390,7 +406,7 @@ class GPOccMapper:
 
     def _probabilities(self, grid: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z, 12] float32, cached
         def splat() -> np.ndarray:
-            config = self.model.config.splat
+            config = self.splat
             if not self.incremental:
                 return self.memory.occupancy(grid, config).float().cpu().numpy()
             if grid == self._grid:

@@ -36,22 +36,29 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
 from perception.splatting.config import SplatConfig
 from perception.splatting.fields import NUM_FIELD_CHANNELS, TorchGrid, check_inputs, mixture_weights
-from perception.splatting.splat import _quadratic_features
 
 RUNNING_FIELD_CHANNELS: int = NUM_FIELD_CHANNELS + 1  # float32 (L, W, S) + the pair count
 _CHUNK = 16384  # Gaussians per pass: ~1M pairs (~100 MB of float64 pair values) at most
 
 
-def _axis_sigmas(g: Gaussians, tg: TorchGrid) -> Tensor:  # -> [N, 3] std dev along the grid axes, voxels
+def _grid_frame(
+    g: Gaussians, tg: TorchGrid, precision: bool
+) -> tuple[Tensor, Tensor, Tensor | None]:  # -> ([N, 3] grid coordinates, [N, 3] sigmas, [N, 3, 3] | None)
+    """The means in grid coordinates, the std devs along the grid axes and (``precision``) the
+    precision matrices, all in voxel units, from one rotation of the Gaussians' axes."""
+    u = ((g.means - tg.origin) @ tg.rotation) / tg.voxel_size
     Rl = tg.rotation.T @ g.rotation_matrices()  # Gaussian axes in the grid frame
-    return ((Rl * (g.scales / tg.voxel_size).unsqueeze(-2)).square().sum(-1)).sqrt()
+    s = (g.scales / tg.voxel_size).unsqueeze(-2)
+    sigma = (Rl * s).square().sum(-1).sqrt()
+    A = (Rl / s.square()) @ Rl.transpose(-1, -2) if precision else None
+    return u, sigma, A
 
 
 def _box(
-    g: Gaussians, tg: TorchGrid, u: Tensor, config: SplatConfig
-) -> tuple[Tensor, Tensor]:  # u: [N, 3] grid coordinates -> ([N, 3] voxel of the mean, [N, 3] reach)
+    u: Tensor, sigma: Tensor, config: SplatConfig
+) -> tuple[Tensor, Tensor]:  # [N, 3] grid coordinates, [N, 3] sigmas -> ([N, 3] mean's voxel, [N, 3] reach)
     """Each Gaussian's box of voxels: its mean's voxel and the m-sigma extent along each grid axis."""
-    reach = torch.floor(float(config.radius_sigmas) * _axis_sigmas(g, tg) + 0.5).long()
+    reach = torch.floor(float(config.radius_sigmas) * sigma + 0.5).long()
     return torch.floor(u).long(), reach
 
 
@@ -70,8 +77,8 @@ def reaches_grid(
         return torch.zeros(0, dtype=torch.bool, device=g.means.device)
     g = Gaussians(*(t.double() for t in g.tensors()))
     tg = TorchGrid.from_spec(grid, g.means.device, torch.float64)
-    u = (g.means - tg.origin) @ tg.rotation / tg.voxel_size  # [N, 3] grid coordinates, voxels
-    base, reach = _box(g, tg, u, config)
+    u, sigma, _ = _grid_frame(g, tg, precision=False)
+    base, reach = _box(u, sigma, config)
     dims = torch.tensor(grid.shape, device=u.device)
     return ((base + reach >= -margin_voxels) & (base - reach <= dims - 1 + margin_voxels)).all(-1)
 
@@ -120,9 +127,10 @@ def accumulate_ellipsoid_fields(
     # Gaussians share its batch, so that subtracting a Gaussian cancels adding it
     g = Gaussians(*(t.double() for t in g.tensors()))
     tg = TorchGrid.from_spec(grid, dev, torch.float64)
-    u, A = _quadratic_features(g, tg)  # [N, 3] grid coordinates, [N, 3, 3] precision in voxel units
+    u, sigma, A = _grid_frame(g, tg, precision=True)  # grid coordinates, sigmas, precision: voxel units
+    assert A is not None
     m2 = float(config.radius_sigmas) ** 2
-    base, reach = _box(g, tg, u, config)
+    base, reach = _box(u, sigma, config)
     dims = torch.tensor(shape, device=dev)
     lo = torch.maximum(base - reach, torch.zeros_like(base))  # [N, 3] voxel box clipped to the grid
     hi = torch.minimum(base + reach, dims - 1)

@@ -12,7 +12,7 @@ from tests.perception.mapping.rig import SCENE, make_frames, make_mapper
 
 
 def _from_scratch(mapper) -> tuple[torch.Tensor, np.ndarray]:  # -> ([V, 13] float64, [X, Y, Z] uint8)
-    config = mapper.model.config.splat
+    config = mapper.splat
     fields = ellipsoid_fields(mapper.memory.gaussians, SCENE, config)
     probs = compose_probabilities(fields.float(), SCENE.shape, config.eps)
     labels = labels_from_probabilities(probs, mapper.config.occupancy_threshold).to(torch.uint8).numpy()
@@ -81,6 +81,24 @@ def test_running_field_equals_the_splat_of_the_memory_every_step(tmp_path, thres
     np.testing.assert_allclose(probs.sum(-1), 1.0, atol=1e-5)
     expected = labels_from_probabilities(torch.from_numpy(probs), threshold).numpy()
     np.testing.assert_array_equal(mapper.labels(), expected)
+
+
+def test_a_smaller_cut_off_keeps_fewer_pairs_and_still_equals_its_splat(tmp_path):
+    """``splat_radius_sigmas`` sets the mapper's cut-off: the running field is the splat with that cut-off."""
+    mappers = [make_mapper(tmp_path, mapper_kwargs={"splat_radius_sigmas": m}) for m in (None, 2.0)]
+    pairs = []
+    for mapper in mappers:
+        mapper.reset(SCENE)
+        for step in range(3):
+            mapper.update(make_frames(step))
+        fields, labels = _from_scratch(mapper)
+        assert_sums_close(mapper.field.fields, fields)
+        assert_labels_match(mapper, fields, labels)
+        pairs.append(int(mapper.field.pair_counts.sum()))
+    assert mappers[0].splat.radius_sigmas == 3.0 and mappers[1].splat.radius_sigmas == 2.0
+    assert pairs[1] < 0.6 * pairs[0]  # ~(2 / 3)^3 of the pairs
+    with pytest.raises(ValueError, match="splat_radius_sigmas"):
+        make_mapper(tmp_path, mapper_kwargs={"splat_radius_sigmas": 0.5})
 
 
 def test_per_step_work_follows_the_changes(tmp_path):
