@@ -19,8 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import gpocc_env  # noqa: F401  (registers the env ids)
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int, is_number
+from gpocc_env.core.config import StrictConfig, is_int, is_number
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")

@@ -28,8 +28,7 @@ from agents.env_factory import (
     make_env,
 )
 from agents.scripted.base import ScriptedAgent
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
 
 logger = logging.getLogger(__name__)

@@ -28,8 +28,7 @@ from typing import Any, Literal
 
 from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.sb3.features import FeaturesConfig
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
 
 PPO_DEFAULTS: dict[str, Any] = {

@@ -20,8 +20,7 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 
 POSE_SCALE_M = 10.0  # metres -> O(1) inputs; rooms here are at most ~20 m across
 

@@ -16,8 +16,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from gpocc_env.agent.config import StrictConfig
 from gpocc_env.agent.motion import Action
+from gpocc_env.core.config import StrictConfig
 
 FORWARD = int(Action.MOVE_FORWARD)
 TURN_LEFT = int(Action.TURN_LEFT)

@@ -7,8 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from agents.scripted.base import FORWARD, TURN_LEFT, TURN_RIGHT, Observation, ScriptedAgent
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,8 @@ from agents.scripted import grid_planning as gp
 from agents.scripted.base import MotionModel, Observation, ScriptedAgent, require_keys, steer_towards
 from agents.scripted.forward_turn import ForwardTurnAgent
 from agents.scripted.topdown_memory import FREE, OCCUPIED, UNKNOWN, TopDownMemory
-from gpocc_env.agent.config import StrictConfig
 from gpocc_env.agent.motion import wrap_angle
+from gpocc_env.core.config import StrictConfig
 
 
 @dataclass(frozen=True)

@@ -24,9 +24,8 @@ from agents.scripted.base import (
     require_keys,
     steer_towards,
 )
-from gpocc_env.agent.config import StrictConfig
 from gpocc_env.agent.motion import wrap_angle
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.grid import heading_yaw
 
 

@@ -1,7 +1,7 @@
 """The agent: its body and motion configs, discrete / continuous motion, collisions and start poses."""
 
 from gpocc_env.agent.collision import NavigationGrid, build_navigation_grid, navigation_grid
-from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
+from gpocc_env.agent.config import AgentConfig, MotionConfig
 from gpocc_env.agent.motion import (
     Action,
     AgentPose,
@@ -22,7 +22,6 @@ __all__ = [
     "MotionConfig",
     "MotionResult",
     "NavigationGrid",
-    "StrictConfig",
     "action_table",
     "apply_motion",
     "build_navigation_grid",

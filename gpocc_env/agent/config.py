@@ -1,58 +1,12 @@
-"""Typed configuration of the agent's body and motion, and the strict ``from_dict`` every env config uses."""
+"""Typed configuration of the agent's body and motion."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import typing
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, TypeVar
 
-from gpocc_env.core.config import check_known_keys, is_number
-
-T = TypeVar("T", bound="StrictConfig")
-
-
-class StrictConfig:
-    """Mixin for frozen dataclass configs: ``from_dict`` rejects unknown keys and builds nested configs.
-
-    Nested fields whose type is itself a :class:`StrictConfig` accept either an instance or a mapping.
-    """
-
-    @classmethod
-    def from_dict(cls: type[T], data: Mapping[str, Any] | T | None) -> T:
-        if data is None:
-            return cls()
-        if isinstance(data, cls):
-            return data
-        if not isinstance(data, Mapping):
-            raise TypeError(
-                f"{cls.__name__}: expected a mapping or a {cls.__name__}, got {type(data).__name__}"
-            )
-        check_known_keys(cls, data)
-        hints = typing.get_type_hints(cls)
-        kwargs = {}
-        for key, value in data.items():
-            sub = _strict_config_type(hints.get(key))
-            kwargs[key] = sub.from_dict(value) if sub is not None and isinstance(value, Mapping) else value
-        return cls(**kwargs)
-
-    def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)  # type: ignore[call-overload]
-
-    def replace(self: T, **changes: Any) -> T:
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
-
-
-def _strict_config_type(hint: Any) -> type[StrictConfig] | None:
-    """The StrictConfig class in a type hint (``X`` or ``X | None``), else None."""
-    if isinstance(hint, type) and issubclass(hint, StrictConfig):
-        return hint
-    for arg in typing.get_args(hint):
-        if isinstance(arg, type) and issubclass(arg, StrictConfig):
-            return arg
-    return None
+from gpocc_env.core.config import StrictConfig, is_number
 
 
 def _check_positive(owner: str, **values: float) -> None:

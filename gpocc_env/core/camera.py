@@ -15,11 +15,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from gpocc_env.core.config import StrictConfig
+
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0, 1.0])
 
 
 @dataclass(frozen=True)
-class CameraIntrinsics:
+class CameraIntrinsics(StrictConfig):
     """Pinhole intrinsics in pixels for an image of ``width`` x ``height``.
 
     Attributes:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.limits import check_grid_voxels
 
 VOXEL_SIZE: float = 0.08
@@ -24,7 +24,7 @@ LOCAL_GRID_SHAPE: tuple[int, int, int] = (60, 60, 36)
 
 
 @dataclass(frozen=True)
-class VoxelGridSpec:
+class VoxelGridSpec(StrictConfig):
     """A regular voxel grid placed in the world.
 
     Attributes:
@@ -144,7 +144,7 @@ class VoxelGridSpec:
 
     @classmethod
     def from_dict(cls, d: dict) -> VoxelGridSpec:
-        check_known_keys(cls, d)
+        cls.check_keys(d)
         return cls(
             np.asarray(d["origin"]),
             d["voxel_size"],

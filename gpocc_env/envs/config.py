@@ -1,7 +1,7 @@
 """Typed configuration of ``GPOcc/Explore-v0``: cameras, observations, rewards and the whole env.
 
 Every config is a frozen dataclass checked in ``__post_init__``; ``from_dict`` (from
-:class:`~gpocc_env.agent.config.StrictConfig`) rejects unknown keys, naming them and the valid ones.
+:class:`~gpocc_env.core.config.StrictConfig`) rejects unknown keys, naming them and the valid ones.
 ``gymnasium.make("GPOcc/Explore-v0", camera={"width": 64, "height": 64})`` goes through it.
 """
 
@@ -12,8 +12,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
-from gpocc_env.core.config import is_int, is_number
+from gpocc_env.agent.config import AgentConfig, MotionConfig
+from gpocc_env.core.config import StrictConfig, is_int, is_number
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
 from gpocc_env.core.limits import MAX_IMAGE_SIDE
 from gpocc_env.mappers.raycast import RayCastConfig

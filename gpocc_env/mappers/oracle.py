@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 
 from gpocc_env.core.classes import EMPTY, IGNORE, NUM_CLASSES
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from gpocc_env.mappers.raycast import RayCastConfig, cast_frame_cached, flat_voxel_index
@@ -44,7 +45,7 @@ _PRIORITY_RANK.setflags(write=False)
 
 
 @dataclass(frozen=True)
-class OracleMapperConfig:
+class OracleMapperConfig(StrictConfig):
     """Attributes:
     raycast: How densely each frame is traced (free-space stride and spacing).
     label_source: ``"image"`` (the rendered label image, default) or ``"ground_truth"`` (the voxel labels).

@@ -20,12 +20,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpocc_env.core.camera import CameraIntrinsics, pixel_rays
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.grid import VoxelGridSpec
 
 
 @dataclass(frozen=True)
-class RayCastConfig:
+class RayCastConfig(StrictConfig):
     """How densely a frame is traced.
 
     Attributes:

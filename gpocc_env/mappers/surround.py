@@ -25,7 +25,7 @@ from typing import Literal
 import numpy as np
 
 from gpocc_env.core.classes import OUTDOOR_DYNAMIC_CLASSES, OUTDOOR_NUM_CLASSES, OutdoorClassId
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
@@ -53,7 +53,7 @@ def _outdoor_rank() -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class SurroundMapperConfig:
+class SurroundMapperConfig(StrictConfig):
     """Attributes:
     label_source: ``"image"`` (oracle) or ``"height"`` (depth back-projection baseline).
     ground_band_m: Points below this height (world z, metres; the road is z = 0) are ground with ``"height"``.
@@ -89,7 +89,7 @@ class SurroundMapper:
     def __init__(self, config: SurroundMapperConfig | None = None, **kwargs: object) -> None:
         if config is not None and kwargs:
             raise ValueError("SurroundMapper: pass either config or keyword arguments, not both")
-        check_known_keys(SurroundMapperConfig, kwargs)
+        SurroundMapperConfig.check_keys(kwargs)
         self.config = config or SurroundMapperConfig(**kwargs)  # type: ignore[arg-type]
         self._rank = _outdoor_rank()
         self._dynamic = np.zeros(256, dtype=bool)
@@ -260,7 +260,7 @@ def _flat_index(grid: VoxelGridSpec, points: np.ndarray) -> np.ndarray:  # point
 
 def _config(label_source: SurroundLabelSource, kwargs: dict[str, object]) -> SurroundMapperConfig:
     """The config of a subclass that fixes ``label_source``; other keys must be config fields."""
-    check_known_keys(SurroundMapperConfig, kwargs)
+    SurroundMapperConfig.check_keys(kwargs)
     if "label_source" in kwargs:
         raise ValueError(
             f"this mapper's label_source is {label_source!r}; use SurroundMapper(label_source=...)"

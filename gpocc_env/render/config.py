@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
 from gpocc_env.core.camera import CameraIntrinsics
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 
 RenderPlatform = Literal["egl", "osmesa"]
 LightingMode = Literal["baked", "headlight"]
@@ -18,7 +18,7 @@ _LIGHTING: tuple[str, ...] = ("baked", "headlight")
 
 
 @dataclass(frozen=True)
-class RenderConfig:
+class RenderConfig(StrictConfig):
     """How :class:`~gpocc_env.render.renderer.SceneRenderer` draws a frame.
 
     Attributes:
@@ -118,16 +118,3 @@ class RenderConfig:
         if self.intrinsics is not None:
             return self.intrinsics
         return CameraIntrinsics.from_hfov(self.hfov_deg, int(self.width), int(self.height))
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> RenderConfig:
-        """Build from a plain dict (a config file); unknown keys are errors.
-
-        ``intrinsics`` may be a dict with ``fx, fy, cx, cy, width, height``.
-        """
-        check_known_keys(cls, d)
-        d = dict(d)
-        intr = d.get("intrinsics")
-        if isinstance(intr, dict):
-            d["intrinsics"] = CameraIntrinsics(**intr)
-        return cls(**d)

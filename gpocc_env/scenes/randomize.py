@@ -17,14 +17,13 @@ What it varies (each from its own draw of the given ``rng``):
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 import trimesh
 from PIL import Image
 
 from gpocc_env.core.classes import ClassId
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
 
 # Classes whose floor-standing instances may be rescaled (walls, floors, ceilings, windows keep theirs).
@@ -54,7 +53,7 @@ def _check_range(name: str, lo_hi: tuple[float, float], minimum: float) -> None:
 
 
 @dataclass(frozen=True)
-class SceneRandomization:
+class SceneRandomization(StrictConfig):
     """How :func:`randomize_scene` varies a scene.
 
     Attributes:
@@ -101,12 +100,6 @@ class SceneRandomization:
         _check_range("pillars", self.pillars, 0)
         if not 2 <= self.texture_size <= 256:
             raise ValueError(f"SceneRandomization.texture_size must be in [2, 256], got {self.texture_size}")
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> SceneRandomization:
-        """Build from a mapping (lists become tuples); unknown keys are errors."""
-        check_known_keys(cls, values)
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})
 
 
 def _random_texture(rng: np.random.Generator, size: int) -> Image.Image:

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes import SPLITS
 from perception.data.randomize import DomainRandomization
 
@@ -22,7 +22,7 @@ FOREIGN_SPLIT = "foreign"
 
 
 @dataclass(frozen=True)
-class DatasetConfig:
+class DatasetConfig(StrictConfig):
     """What to build and where.
 
     Attributes:
@@ -129,12 +129,6 @@ class DatasetConfig:
         d["pitch_deg_range"] = list(self.pitch_deg_range)
         d["randomize"] = None if self.randomize is None else self.randomize.to_dict()
         return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> DatasetConfig:
-        """Build from a mapping (a manifest, a CLI); unknown keys are errors."""
-        check_known_keys(cls, d)
-        return cls(**d)
 
     @property
     def out_path(self) -> Path:

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.config import StrictConfig
 from perception.data.shards import (
     DATASET_FORMAT,
     DATASET_FORMAT_VERSION,
@@ -45,7 +46,7 @@ DRIVE_SEQUENCE_KEYS: dict[str, str] = {
 
 
 @dataclass(frozen=True)
-class DriveDatasetConfig:
+class DriveDatasetConfig(StrictConfig):
     """Attributes:
     split: Street split (``train`` / ``val`` / ``test``).
     num_scenes: Sequences, one per scene, scenes ``first_scene ..``.

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes.randomize import SceneRandomization
 
 RANDOMIZE_STREAM = 0xD0  # third word of the randomisation's seed sequence
@@ -30,7 +30,7 @@ def _check_range(name: str, lo_hi: tuple[float, float], lo_bound: float, hi_boun
 
 
 @dataclass(frozen=True)
-class DomainRandomization:
+class DomainRandomization(StrictConfig):
     """What a randomised data set varies per sequence.
 
     Attributes:
@@ -81,15 +81,6 @@ class DomainRandomization:
     def to_dict(self) -> dict[str, Any]:
         """JSON-native fields (tuples as lists), the inverse of :meth:`from_dict`."""
         return json_native(dataclasses.asdict(self))
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> DomainRandomization:
-        """Build from a mapping (a manifest, a CLI's JSON); unknown keys are errors."""
-        check_known_keys(cls, values)
-        values = dict(values)
-        if "scene" in values:
-            values["scene"] = SceneRandomization.from_dict(dict(values["scene"]))
-        return cls(**values)
 
 
 def json_native(value: Any) -> Any:

@@ -22,11 +22,12 @@ from gpocc_env.agent import (
     command_from_discrete,
     navigation_grid,
 )
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes import SemanticScene
 
 
 @dataclass(frozen=True)
-class WalkConfig:
+class WalkConfig(StrictConfig):
     """Attributes:
     num_frames: Camera poses to return.
     frames_between: Walk steps between two returned poses.

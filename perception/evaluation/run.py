@@ -22,6 +22,7 @@ from typing import Any, Literal
 
 import torch
 
+from gpocc_env.core.config import StrictConfig
 from perception.checkpoints import load_checkpoint
 from perception.data.datasets import SequenceDataset
 from perception.data.shards import read_manifest
@@ -56,7 +57,7 @@ CARVING_SUFFIX = " + free-space carving"  # row of ``carving_of``: ROLE_NAMES[ro
 
 
 @dataclass(frozen=True)
-class EvalConfig:
+class EvalConfig(StrictConfig):
     """Attributes:
     data_dir: Evaluation data set folder (e.g. the val split).
     out_dir: Where ``results.json`` / ``results.md`` go.

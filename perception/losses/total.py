@@ -9,12 +9,11 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
-from typing import Any
 
 import torch
 from torch import Tensor
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, focal_loss
 from perception.losses.lovasz import lovasz_softmax
@@ -24,7 +23,7 @@ NUM_CLASSES: int = 12
 
 
 @dataclass(frozen=True)
-class LossConfig:
+class LossConfig(StrictConfig):
     """Weights and parameters of the objective.
 
     Attributes:
@@ -67,12 +66,6 @@ class LossConfig:
                     f"LossConfig.class_weights must be {NUM_CLASSES} non-negative values, got {cw}"
                 )
             object.__setattr__(self, "class_weights", cw)
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> LossConfig:
-        """Build from a mapping; unknown keys are errors."""
-        check_known_keys(cls, d)
-        return cls(**d)
 
 
 def total_loss(

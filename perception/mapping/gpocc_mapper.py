@@ -71,7 +71,7 @@ import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.protocol import Frame
 from perception.mapping.field import OccupancyField
@@ -97,7 +97,7 @@ OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
 
 
 @dataclass(frozen=True)
-class GPOccMapperConfig:
+class GPOccMapperConfig(StrictConfig):
     """Attributes:
     memory: Settings of the Gaussian memory (merge radius 0.02 m, 3 neighbours, gamma 0.1).
     image_size: ``(height, width)`` the frames are resized to before the model (intrinsics scaled
@@ -160,15 +160,6 @@ class GPOccMapperConfig:
                 f"GPOccMapperConfig.occupancy_field must be one of {OCCUPANCY_FIELD_MODES}, "
                 f"got {self.occupancy_field!r}"
             )
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
-        """Build from a mapping; unknown keys are errors."""
-        check_known_keys(cls, d)
-        kwargs = dict(d)
-        if isinstance(kwargs.get("memory"), dict):
-            kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])
-        return cls(**kwargs)
 
 
 class GPOccMapper:

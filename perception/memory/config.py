@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Literal
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 
 MemoryMode = Literal["bounded", "paper"]
 MEMORY_MODES: tuple[str, ...] = ("bounded", "paper")
 
 
 @dataclass(frozen=True)
-class MemoryConfig:
+class MemoryConfig(StrictConfig):
     """How each frame's world-frame Gaussians are fused into the global memory.
 
     Attributes:
@@ -52,12 +52,6 @@ class MemoryConfig:
             raise ValueError(f"MemoryConfig.cell_size must be > 0 metres, got {self.cell_size}")
         if int(self.cell_budget) < 1:
             raise ValueError(f"MemoryConfig.cell_budget must be >= 1, got {self.cell_budget}")
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> MemoryConfig:
-        """Build from a mapping (e.g. a YAML section); unknown keys are an error."""
-        check_known_keys(cls, d)
-        return cls(**d)
 
 
 DEFAULT_MEMORY_CONFIG = MemoryConfig()  # immutable (frozen): safe as a default argument

@@ -13,7 +13,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from perception.gaussians import DEFAULT_PRUNE_TAU
 from perception.splatting import SplatConfig
 
@@ -29,7 +29,7 @@ _DEPTH_REDUCE: tuple[str, ...] = ("min", "median")
 
 
 @dataclass(frozen=True)
-class GPOccConfig:
+class GPOccConfig(StrictConfig):
     """Every switch and size of the model.
 
     Attributes:
@@ -143,17 +143,6 @@ class GPOccConfig:
                 v = dataclasses.asdict(v)
             out[f.name] = list(v) if isinstance(v, tuple) else v
         return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> GPOccConfig:
-        """Inverse of :meth:`to_dict`; unknown keys are errors naming them."""
-        check_known_keys(cls, d)
-        kwargs = dict(d)
-        if "backbone_widths" in kwargs:
-            kwargs["backbone_widths"] = tuple(kwargs["backbone_widths"])
-        if isinstance(kwargs.get("splat"), dict):
-            kwargs["splat"] = SplatConfig.from_dict(kwargs["splat"])
-        return cls(**kwargs)
 
 
 def _field_names() -> set[str]:

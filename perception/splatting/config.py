@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 
 
 @dataclass(frozen=True)
-class SplatConfig:
+class SplatConfig(StrictConfig):
     """How Gaussians are aggregated into voxel occupancy.
 
     Attributes:
@@ -40,12 +39,6 @@ class SplatConfig:
             raise ValueError(f"SplatConfig.max_pairs_per_chunk must be >= 1, got {self.max_pairs_per_chunk}")
         if not 0 < self.eps < 1e-2:
             raise ValueError(f"SplatConfig.eps must be in (0, 0.01), got {self.eps}")
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SplatConfig:
-        """Build from a mapping (e.g. a YAML section); unknown keys are an error."""
-        check_known_keys(cls, d)
-        return cls(**d)
 
 
 DEFAULT_SPLAT_CONFIG = SplatConfig()  # immutable (frozen): safe as a default argument

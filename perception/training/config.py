@@ -17,7 +17,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from perception.losses import LossConfig
 from perception.models import PRESETS, GPOccConfig, preset
 
@@ -28,7 +28,7 @@ _FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_sc
 
 
 @dataclass(frozen=True)
-class TrainConfig:
+class TrainConfig(StrictConfig):
     """One training run.
 
     Attributes:
@@ -185,15 +185,6 @@ class TrainConfig:
         for k, v in list(d["model_overrides"].items() if d["model_overrides"] else []):
             d["model_overrides"][k] = list(v) if isinstance(v, tuple) else v
         return d
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> TrainConfig:
-        """Build from a mapping (a JSON file, a saved state); unknown keys are errors."""
-        check_known_keys(cls, d)
-        kwargs = dict(d)
-        if isinstance(kwargs.get("loss"), dict):
-            kwargs["loss"] = LossConfig.from_dict(kwargs["loss"])
-        return cls(**kwargs)
 
     @classmethod
     def added_field_defaults(cls) -> dict[str, Any]:

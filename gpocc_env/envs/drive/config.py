@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gpocc_env.core.config import check_known_keys, is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.scenes.procedural.splits import SPLITS
 from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.ground_truth import SMALL_SHAPE, SURROUNDOCC_SHAPE, EgoGridConfig
@@ -28,7 +27,7 @@ EGO_GRID_PRESETS: dict[str, tuple[int, int, int]] = {"small": SMALL_SHAPE, "surr
 
 
 @dataclass(frozen=True)
-class SurroundCameraConfig:
+class SurroundCameraConfig(StrictConfig):
     """Attributes:
     width: Image width of every camera, pixels.
     height: Image height, pixels.
@@ -49,7 +48,7 @@ class SurroundCameraConfig:
 
 
 @dataclass(frozen=True)
-class VehicleConfig:
+class VehicleConfig(StrictConfig):
     """Attributes:
     mode: ``"continuous"`` (steering, throttle) or ``"lane_follow"`` (discrete speed commands, steering by
         a pure-pursuit follower of the route's lane).
@@ -102,7 +101,7 @@ class VehicleConfig:
 
 
 @dataclass(frozen=True)
-class DriveRewardConfig:
+class DriveRewardConfig(StrictConfig):
     """Weights of the reward terms (each reported in ``info["reward_terms"]``).
 
     Attributes:
@@ -119,7 +118,7 @@ class DriveRewardConfig:
 
 
 @dataclass(frozen=True)
-class DriveConfig:
+class DriveConfig(StrictConfig):
     """Everything ``GPOcc/Drive-v0`` is built from.
 
     Attributes:
@@ -198,8 +197,7 @@ class DriveConfig:
                 )
             grid = EgoGridConfig(shape=EGO_GRID_PRESETS[grid])
         elif isinstance(grid, dict):
-            check_known_keys(EgoGridConfig, grid)
-            grid = EgoGridConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()})
+            grid = EgoGridConfig.from_dict(grid)
         elif not isinstance(grid, EgoGridConfig):
             raise ValueError(
                 f"DriveConfig.ego_grid must be a preset name, a dict or an EgoGridConfig, got {grid!r}"
@@ -207,24 +205,3 @@ class DriveConfig:
         object.__setattr__(self, "ego_grid", grid)
         if not (is_int(self.route_points) and self.route_points >= 1) or not self.route_spacing > 0:
             raise ValueError("DriveConfig: route_points must be an int >= 1 and route_spacing positive")
-
-    @classmethod
-    def from_kwargs(cls, kwargs: dict[str, Any]) -> DriveConfig:
-        """From ``gymnasium.make`` kwargs: sub-configs may be dicts; unknown keys are errors."""
-        check_known_keys(cls, kwargs)
-        subs = {
-            "streets": StreetConfig,
-            "camera": SurroundCameraConfig,
-            "vehicle": VehicleConfig,
-            "reward": DriveRewardConfig,
-        }
-        out = dict(kwargs)
-        for name, sub in subs.items():
-            value = out.get(name)
-            if isinstance(value, dict):
-                check_known_keys(sub, value)
-                out[name] = sub(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
-        return cls(**out)
-
-    def replace(self, **changes: Any) -> DriveConfig:
-        return dataclasses.replace(self, **changes)

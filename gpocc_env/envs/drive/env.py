@@ -145,7 +145,7 @@ class DriveEnv(gym.Env):
             raise ValueError("DriveEnv: pass either config or keyword arguments, not both")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"DriveEnv: render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.config = config if config is not None else DriveConfig.from_kwargs(kwargs)
+        self.config = config if config is not None else DriveConfig.from_dict(kwargs)
         self.render_mode = render_mode
         cfg = self.config
         self.mapper: Mapper | None = self._make_mapper()

@@ -14,7 +14,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from gpocc_env.core.config import is_number
+from gpocc_env.core.config import StrictConfig, is_number
 from gpocc_env.scenes.loaders.class_table import ClassTable
 from gpocc_env.scenes.loaders.name_rules import NameRules, UnknownPolicy
 
@@ -34,7 +34,7 @@ UnlabelledPolicy = Literal["geometry", "error"]
 
 
 @dataclass(frozen=True)
-class SceneLoadOptions:
+class SceneLoadOptions(StrictConfig):
     """How a scene file is read (every field JSON-friendly, so that configs and command lines can give it).
 
     Attributes:
@@ -85,18 +85,6 @@ class SceneLoadOptions:
         if self.extra_rules:
             rules = rules.with_rules(dict(self.extra_rules))
         object.__setattr__(self, "_table", ClassTable(names=rules).extended(self.class_map))
-
-    @classmethod
-    def from_dict(cls, data: SceneLoadOptions | Mapping[str, Any] | None) -> SceneLoadOptions:
-        """Options from a mapping (unknown keys are errors naming the valid ones); None gives the defaults."""
-        if isinstance(data, SceneLoadOptions):
-            return data
-        data = dict(data or {})
-        known = sorted(f.name for f in fields(cls) if f.init)
-        unknown = sorted(set(data) - set(known))
-        if unknown:
-            raise ValueError(f"SceneLoadOptions.from_dict: unknown keys {unknown}; valid keys are {known}")
-        return cls(**data)
 
     @property
     def table(self) -> ClassTable:

@@ -3,9 +3,8 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 
 
 def _check_range(name: str, lo_hi: tuple[float, float], minimum: float = 0.0) -> None:
@@ -15,7 +14,7 @@ def _check_range(name: str, lo_hi: tuple[float, float], minimum: float = 0.0) ->
 
 
 @dataclass(frozen=True)
-class GeneratorConfig:
+class GeneratorConfig(StrictConfig):
     """Knobs of :func:`gpocc_env.scenes.procedural.generate_scene`.
 
     Attributes:
@@ -105,9 +104,3 @@ class GeneratorConfig:
             raise ValueError("GeneratorConfig: object counts must be non-negative ranges")
         if not (0.05 <= self.agent_radius <= 0.5) or self.door_clearance < 0:
             raise ValueError("GeneratorConfig: agent_radius must be in [0.05, 0.5] and door_clearance >= 0")
-
-    @classmethod
-    def from_dict(cls, values: dict[str, Any]) -> GeneratorConfig:
-        """Build a config from a mapping, rejecting unknown keys (lists become tuples)."""
-        check_known_keys(cls, values)
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

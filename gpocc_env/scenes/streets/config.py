@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 
 
 @dataclass(frozen=True)
-class StreetConfig:
+class StreetConfig(StrictConfig):
     """Knobs of :func:`~gpocc_env.scenes.streets.generate_streets`.
 
     Attributes:
@@ -72,8 +71,3 @@ class StreetConfig:
     def road_half_width_m(self) -> float:
         """Half the carriageway (both lanes), metres."""
         return self.lane_width_m
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> StreetConfig:
-        check_known_keys(cls, d)
-        return cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in d.items()})

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from gpocc_env.core.classes import OutdoorClassId as C
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.raycast import flat_voxel_index
 from gpocc_env.scenes.procedural.primitives import Geom
@@ -61,7 +62,7 @@ for _r, _c in enumerate(OUTDOOR_PRIORITY, start=1):
 
 
 @dataclass(frozen=True)
-class EgoGridConfig:
+class EgoGridConfig(StrictConfig):
     """The ego-centred occupancy grid.
 
     Attributes:
