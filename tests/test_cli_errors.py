@@ -16,7 +16,14 @@ def _one_error_line(capsys) -> str:
 def test_a_missing_data_folder_is_named_before_any_role_check(tmp_path, capsys):
     from perception.evaluation.cli import main
 
-    argv = ["--data", str(tmp_path / "nope"), "--out", str(tmp_path / "o"), "--checkpoint", "gpocc=x.pt"]
+    argv = [
+        "--data-dir",
+        str(tmp_path / "nope"),
+        "--out-dir",
+        str(tmp_path / "o"),
+        "--checkpoints",
+        "gpocc=x.pt",
+    ]
     assert main(argv) == 2  # --main defaults to gpocc_pp, not among the roles: the data folder comes first
     err = _one_error_line(capsys)
     assert "no data set folder" in err and "nope" in err and "role" not in err
@@ -29,11 +36,12 @@ def test_bad_json_flags_are_argument_errors_naming_the_flag(tmp_path, capsys):
     from perception.training.cli import main as train
 
     with pytest.raises(SystemExit) as exit_:
-        train(["--data", str(tmp_path), "--out", str(tmp_path), "--model", "{bad"])
+        train(["--data-dir", str(tmp_path), "--out-dir", str(tmp_path), "--model-overrides", "{bad"])
     assert exit_.value.code == 2
-    assert "--model: not valid JSON" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "--model-overrides" in err and "not valid JSON" in err
     with pytest.raises(SystemExit):
-        train(["--data", str(tmp_path), "--out", str(tmp_path), "--loss", "[1]"])
+        train(["--data-dir", str(tmp_path), "--out-dir", str(tmp_path), "--loss", "[1]"])
     assert "--loss: expected a JSON object" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         sb3_train(["--algo-kwargs", "{'n_steps': 8}"])
@@ -46,7 +54,7 @@ def test_library_errors_become_one_line(tmp_path, capsys):
 
     assert tour(["--scene", "no_such_scene", "--out", str(tmp_path)]) == 2
     assert "cannot make a scene of 'no_such_scene'" in _one_error_line(capsys)
-    args = ["--split", "val", "--num-scenes", "0", "--out", str(tmp_path / "d")]
+    args = ["--split", "val", "--num-scenes", "0", "--out-dir", str(tmp_path / "d")]
     assert build(args) == 2
     assert "num_scenes" in _one_error_line(capsys)
     with pytest.raises(ValueError, match="num_scenes"):

@@ -3,62 +3,44 @@
 Examples:
     python -m agents.evaluation.cli --agents random forward_turn frontier --episodes 3 --steps 500
     python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/policy.pt --mapper gpocc \\
-        --mapper-checkpoint assets/checkpoints/gpocc_pp.pt --videos 1 --output-dir outputs/eval_gpocc
+        --mapper-checkpoint assets/checkpoints/gpocc_pp.pt --video-episodes 1 --output-dir outputs/eval_gpocc
 
 Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
-per agent), ``results.json`` and, with ``--videos N``, GIFs of the first N episodes of each agent.
+per agent), ``results.json`` and, with ``--video-episodes N``, GIFs of the first N episodes of each agent.
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 
 from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.config_flags import add_config_flags, config_from_flags
+
+# Old flag names that differ from the EvalConfig field they set (deprecated, one release).
+DEPRECATED_FLAGS: dict[str, str] = {"--deterministic": "deterministic_policies", "--videos": "video_episodes"}
 
 
 def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
-    """The evaluation options shared by this CLI and ``python -m agents.sb3.evaluate`` (:class:`EvalConfig`)."""
-    p.add_argument("--split", default="val", choices=["train", "val", "test"])
-    p.add_argument("--scenes", type=int, default=3, help="scenes of the pool")
-    p.add_argument("--first-scene", type=int, default=0)
-    p.add_argument("--episodes", type=int, default=3)
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--mapper", default="oracle", choices=["oracle", "gpocc"])
-    p.add_argument("--mapper-checkpoint", help="GPOcc++ checkpoint (default assets/checkpoints/gpocc_pp.pt)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--image-size", type=int, default=64)
-    p.add_argument("--metric-every", type=int, default=50)
-    p.add_argument(
-        "--deterministic", action="store_true", help="saved policies take their most likely action"
+    """The evaluation options shared by this CLI and ``python -m agents.sb3.evaluate``: one flag per
+    :class:`EvalConfig` field, and ``--debug``."""
+    add_config_flags(
+        p,
+        EvalConfig,
+        defaults={"output_dir": output_dir},
+        aliases=DEPRECATED_FLAGS,
+        help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
     )
-    p.add_argument("--videos", type=int, default=0, help="record the first N episodes of each agent")
-    p.add_argument("--output-dir", default=output_dir)
-    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
     add_debug_flag(p)
 
 
 def eval_config_from_args(args: argparse.Namespace) -> EvalConfig:
     """The :class:`EvalConfig` of options added by :func:`add_eval_arguments`."""
-    return EvalConfig(
-        split=args.split,
-        scenes=args.scenes,
-        first_scene=args.first_scene,
-        episodes=args.episodes,
-        steps=args.steps,
-        mapper=args.mapper,
-        mapper_checkpoint=args.mapper_checkpoint,
-        seed=args.seed,
-        image_size=args.image_size,
-        metric_every=args.metric_every,
-        deterministic_policies=args.deterministic,
-        trust_pickle=args.trust_pickle,
-        video_episodes=args.videos,
-        output_dir=args.output_dir,
-    )
+    return config_from_flags(EvalConfig, args, [f.name for f in dataclasses.fields(EvalConfig)])
 
 
 def build_parser() -> argparse.ArgumentParser:

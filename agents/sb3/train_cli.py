@@ -12,14 +12,20 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 
-from agents.env_factory import REWARD_PRESETS, ScenePoolSpec
+from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.sb3 import TRUST_PICKLE_HELP
 from agents.sb3.config import TrainConfig
 from agents.sb3.train import train_policy
-from gpocc_env.core.cli import add_debug_flag, json_object_arg, run_cli
+from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.config_flags import add_config_flags, flag_values
+
+# Fields of TrainConfig without a generated flag: ``env`` has one flag per EnvSpec field instead, and
+# the scene pools have the count shortcuts ``--train-scenes`` / ``--eval-scenes``.
+_HAND_WRITTEN: tuple[str, ...] = ("env", "train_scenes", "eval_scenes")
+DEPRECATED_FLAGS: dict[str, str] = {"--episode-steps": "max_episode_steps"}  # EnvSpec's field
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -29,27 +35,18 @@ def build_parser() -> argparse.ArgumentParser:
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     p.add_argument("--config", type=Path, help="TrainConfig JSON; the flags below override it")
-    p.add_argument("--algo", help="SB3 algorithm name (default PPO)")
-    p.add_argument("--total-timesteps", type=int)
-    p.add_argument("--time-limit-s", type=float, help="stop and save after this many seconds")
-    p.add_argument("--n-envs", type=int)
-    p.add_argument("--vec-env", choices=["subproc", "dummy"])
-    p.add_argument("--seed", type=int)
-    p.add_argument("--output-dir")
-    p.add_argument(
-        "--resume",
-        help="a saved policy to continue training: policy.pt (weights only) or, with --trust-pickle, an SB3 .zip",
+    train = p.add_argument_group("training (TrainConfig fields; a flag overrides --config)")
+    add_config_flags(
+        train,
+        TrainConfig,
+        exclude=_HAND_WRITTEN,
+        overrides_only=True,
+        help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
     )
-    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
-    p.add_argument("--reward", choices=list(REWARD_PRESETS))
-    p.add_argument("--image-size", type=int)
-    p.add_argument("--episode-steps", type=int, help="training episode length")
-    p.add_argument("--train-scenes", type=int, help="number of train-split scenes (indices 0..n-1)")
-    p.add_argument("--eval-scenes", type=int, help="number of val-split scenes for EvalCallback")
-    p.add_argument("--eval-freq", type=int)
-    p.add_argument("--checkpoint-freq", type=int)
-    p.add_argument("--algo-kwargs", help="JSON object, e.g. '{\"n_steps\": 128}'")
-    p.add_argument("--progress-bar", action="store_true")
+    train.add_argument("--train-scenes", type=int, help="number of train-split scenes (indices 0..n-1)")
+    train.add_argument("--eval-scenes", type=int, help="number of val-split scenes for EvalCallback")
+    env = p.add_argument_group("env (EnvSpec fields; a flag overrides --config)")
+    add_config_flags(env, EnvSpec, overrides_only=True, aliases=DEPRECATED_FLAGS)
     add_debug_flag(p)
     return p
 
@@ -65,31 +62,10 @@ def _config_file(path: Path) -> TrainConfig:
 
 
 def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The :class:`TrainConfig` of the parsed flags (``args.algo_kwargs``: a dict, None, or its JSON text)."""
+    """The :class:`TrainConfig` of ``--config`` (or the defaults) with the flags given applied."""
     base = _config_file(args.config) if args.config else TrainConfig()
-    algo_kwargs = args.algo_kwargs
-    if isinstance(algo_kwargs, str):
-        algo_kwargs = json.loads(algo_kwargs)
-    top = {
-        "algo": args.algo,
-        "total_timesteps": args.total_timesteps,
-        "time_limit_s": args.time_limit_s,
-        "n_envs": args.n_envs,
-        "vec_env": args.vec_env,
-        "seed": args.seed,
-        "output_dir": args.output_dir,
-        "resume": args.resume,
-        "eval_freq": args.eval_freq,
-        "checkpoint_freq": args.checkpoint_freq,
-        "algo_kwargs": algo_kwargs,
-    }
-    changes = {k: v for k, v in top.items() if v is not None}
-    if args.progress_bar:
-        changes["progress_bar"] = True
-    if args.trust_pickle:
-        changes["trust_pickle"] = True
-    env = {"reward": args.reward, "image_size": args.image_size, "max_episode_steps": args.episode_steps}
-    env = {k: v for k, v in env.items() if v is not None}
+    changes = flag_values(TrainConfig, args, [n for n in TRAIN_FIELDS if n not in _HAND_WRITTEN])
+    env = flag_values(EnvSpec, args, ENV_FIELDS)
     if env:
         changes["env"] = replace(base.env, **env)
     if args.train_scenes is not None:
@@ -99,11 +75,14 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     return replace(base, **changes)
 
 
+TRAIN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig))
+ENV_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(EnvSpec))
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     parser = build_parser()
     args = parser.parse_args(argv)
-    args.algo_kwargs = json_object_arg(parser, "--algo-kwargs", args.algo_kwargs)
 
     def run() -> None:
         result = train_policy(config_from_args(args))

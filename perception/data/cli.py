@@ -2,38 +2,40 @@
 
 Example::
 
-    python -m perception.data.cli --split train --num-scenes 200 --out data/train --workers 2
-    python -m perception.data.cli --split train --num-scenes 200 --out data/train --resume  # finish / check
+    python -m perception.data.cli --split train --num-scenes 200 --out-dir data/train --workers 2
+    python -m perception.data.cli --split train --num-scenes 200 --out-dir data/train --resume  # finish / check
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import signal
 import time
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.config_flags import add_config_flags, config_from_flags
 from perception.data.build import build_dataset
-from perception.data.config import FOREIGN_SPLIT, DatasetConfig
+from perception.data.config import DatasetConfig
 from perception.data.randomize import DomainRandomization
+
+# Old flag names that differ from the DatasetConfig field they set (deprecated, one release).
+DEPRECATED_FLAGS: dict[str, str] = {
+    "--out": "out_dir",
+    "--frames": "frames_per_sequence",
+    "--hfov": "hfov_deg",
+    "--shard-size": "sequences_per_shard",
+}
+CONFIG_FIELDS: tuple[str, ...] = tuple(
+    f.name for f in dataclasses.fields(DatasetConfig) if f.name != "randomize"
+)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    d = DatasetConfig(split="train", num_scenes=1, out_dir=".")
     p = argparse.ArgumentParser(prog="python -m perception.data.cli", description=__doc__.split("\n")[0])
-    p.add_argument("--split", required=True, choices=["train", "val", "test", FOREIGN_SPLIT])
-    p.add_argument("--num-scenes", type=int, required=True, help="sequences (one per scene) to build")
-    p.add_argument("--out", required=True, help="output folder (shards + manifest.json)")
-    p.add_argument("--first-scene", type=int, default=d.first_scene)
-    p.add_argument("--frames", type=int, default=d.frames_per_sequence, help="frames per sequence")
-    p.add_argument("--image-size", type=int, default=d.image_size)
-    p.add_argument("--hfov", type=float, default=d.hfov_deg)
-    p.add_argument("--seed", type=int, default=d.seed)
-    p.add_argument("--shard-size", type=int, default=d.sequences_per_shard, help="sequences per shard")
-    p.add_argument("--workers", type=int, default=d.workers, help="worker processes (0 = in this process)")
-    p.add_argument("--frames-between", type=int, default=d.frames_between, help="walk steps between frames")
+    add_config_flags(p, DatasetConfig, only=CONFIG_FIELDS, aliases=DEPRECATED_FLAGS)
     p.add_argument(
         "--randomize",
         nargs="?",
@@ -83,20 +85,7 @@ def _randomization(text: str | None) -> DomainRandomization | None:
 
 
 def _build(args: argparse.Namespace) -> None:
-    config = DatasetConfig(
-        split=args.split,
-        num_scenes=args.num_scenes,
-        out_dir=args.out,
-        first_scene=args.first_scene,
-        frames_per_sequence=args.frames,
-        image_size=args.image_size,
-        hfov_deg=args.hfov,
-        seed=args.seed,
-        sequences_per_shard=args.shard_size,
-        workers=args.workers,
-        frames_between=args.frames_between,
-        randomize=_randomization(args.randomize),
-    )
+    config = config_from_flags(DatasetConfig, args, CONFIG_FIELDS, randomize=_randomization(args.randomize))
     t0 = time.perf_counter()
     path = build_dataset(config, resume=args.resume, progress=not args.no_progress)
     print(

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes import SPLITS
@@ -19,6 +19,7 @@ from perception.data.randomize import DomainRandomization
 # Splits a data set can be built from: the generator's, and the hand-built foreign scenes
 # (``gpocc_env.scenes.foreign``), which no generator seed makes.
 FOREIGN_SPLIT = "foreign"
+DataSplit = Literal["train", "val", "test", "foreign"]
 
 
 @dataclass(frozen=True)
@@ -44,7 +45,7 @@ class DatasetConfig(StrictConfig):
             camera height, pitch range and field of view above are replaced by its draws.
     """
 
-    split: str
+    split: DataSplit
     num_scenes: int
     out_dir: str
     first_scene: int = 0

@@ -2,11 +2,11 @@
 
 Example::
 
-    python -m perception.evaluation.cli --data /work/gpocc_data/val --out benchmarks/results/perception_eval \
+    python -m perception.evaluation.cli --data-dir /work/gpocc_data/val --out-dir benchmarks/results/perception_eval \
         --checkpoint gpocc_pp=assets/checkpoints/gpocc_pp.pt --checkpoint gpocc=assets/checkpoints/gpocc.pt
     # the paper's EmbodiedOcc-ScanNet val scenes (imported once into our format)
-    python -m perception.evaluation.cli --data /data/scene_occ --data-format embodiedocc --phase val \
-        --out runs/eval_eo --checkpoint gpocc_pp=assets/checkpoints/gpocc_pp.pt
+    python -m perception.evaluation.cli --data-dir /data/scene_occ --data-format embodiedocc --phase val \
+        --out-dir runs/eval_eo --checkpoint gpocc_pp=assets/checkpoints/gpocc_pp.pt
     # one report from evaluations run in parallel processes (same data and settings)
     python -m perception.evaluation.cli --merge OUT_DIR RUN_DIR_1 RUN_DIR_2 ...
 """
@@ -14,12 +14,14 @@ Example::
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import sys
 from pathlib import Path
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.core.config_flags import add_config_flags, config_from_flags
 from perception.data.paper import add_data_format_flags, resolve_data_dir
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
@@ -46,40 +48,30 @@ def parse_rule(text: str) -> float | str:
         ) from exc
 
 
+# EvalConfig fields whose flag is hand-written: ROLE=PATH pairs, and a number or a rule name.
+_HAND_WRITTEN: tuple[str, ...] = ("checkpoints", "embodied_occupancy_threshold")
+# Old flag names that differ from the EvalConfig field they set (deprecated, one release).
+DEPRECATED_FLAGS: dict[str, str | tuple[str, bool]] = {
+    "--data": "data_dir",
+    "--out": "out_dir",
+    "--no-pruning-of": "pruning_ablation_of",  # its name before shipped checkpoints could be unpruned
+    "--no-pruning-only": ("pruning_ablation_only", True),
+}
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="python -m perception.evaluation.cli", description=__doc__.split("\n")[0]
     )
-    p.add_argument("--data", required=True, help="evaluation data set folder (e.g. the val split)")
-    p.add_argument("--out", required=True, help="output folder (results.md, results.json)")
+    add_config_flags(p, EvalConfig, exclude=_HAND_WRITTEN, aliases=DEPRECATED_FLAGS)
     add_data_format_flags(p, phase="val")
     p.add_argument(
+        "--checkpoints",
         "--checkpoint",
         action="append",
         required=True,
         metavar="ROLE=PATH",
         help=f"a model to evaluate; ROLE is one of {sorted(ROLE_NAMES)} (repeat the option)",
-    )
-    p.add_argument(
-        "--main", default="gpocc_pp", help="role of the model the depth back-projection baseline uses"
-    )
-    p.add_argument(
-        "--pruning-ablation-of",
-        "--no-pruning-of",  # its name before shipped checkpoints could be unpruned
-        dest="pruning_ablation_of",
-        default="gpocc",
-        help="role re-evaluated at the other opacity-pruning setting: without pruning if its checkpoint "
-        "prunes, else with the paper's 0.01 ('none' = skip)",
-    )
-    p.add_argument(
-        "--pruning-ablation-only",
-        "--no-pruning-only",
-        dest="pruning_ablation_only",
-        action="store_true",
-        help="score only the pruning-ablation row",
-    )
-    p.add_argument(
-        "--carving-of", default=None, help="role re-evaluated with the mapper's free-space carving on"
     )
     p.add_argument(
         "--embodied-occupancy-threshold",
@@ -89,12 +81,6 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="embodied protocol: a voxel is occupied when 1 - p_empty > TAU; 'argmax' (the paper) or "
         "'checkpoint' (default: each checkpoint's calibrated rule, argmax where it has none)",
     )
-    p.add_argument("--no-baselines", action="store_true", help="skip the oracle and depth back-projection")
-    p.add_argument("--frame-stride", type=int, default=1, help="monocular protocol: every N-th frame")
-    p.add_argument("--max-sequences", type=int, default=None)
-    p.add_argument("--device", default="cpu")
-    p.add_argument("--threads", type=int, default=0)
-    p.add_argument("--no-progress", action="store_true")
     add_debug_flag(p)
     args = p.parse_args(argv)
     args.parser = p
@@ -132,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     pairs = []
-    for spec in args.checkpoint:
+    for spec in args.checkpoints:
         role, sep, path = spec.partition("=")
         if not sep:
             args.parser.error(f"--checkpoint expects ROLE=PATH, got {spec!r}")
@@ -141,28 +127,21 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _evaluate(args: argparse.Namespace, pairs: list[tuple[str, str]]) -> None:
-    args.data = resolve_data_dir(args.data, args.data_format, args.phase, args.converted_data)
+    args.data_dir = resolve_data_dir(args.data_dir, args.data_format, args.phase, args.converted_data)
     roles = [r for r, _ in pairs]
     pruning_ablation = (
         None
         if args.pruning_ablation_of.lower() == "none" or args.pruning_ablation_of not in roles
         else args.pruning_ablation_of
     )
-    config = EvalConfig(
-        data_dir=args.data,
-        out_dir=args.out,
-        checkpoints=tuple(pairs),
-        main=args.main,
+    config = config_from_flags(
+        EvalConfig,
+        args,
+        [f.name for f in dataclasses.fields(EvalConfig) if f.name not in _HAND_WRITTEN],
+        data_dir=args.data_dir,
         pruning_ablation_of=pruning_ablation,
-        pruning_ablation_only=args.pruning_ablation_only,
-        carving_of=args.carving_of,
+        checkpoints=tuple(pairs),
         embodied_occupancy_threshold=args.embodied_occupancy_threshold,
-        baselines=not args.no_baselines,
-        frame_stride=args.frame_stride,
-        max_sequences=args.max_sequences,
-        device=args.device,
-        threads=args.threads,
-        progress=not args.no_progress,
     )
     evaluate(config)
     print(config.out_dir.rstrip("/") + "/results.md")

@@ -20,6 +20,7 @@ from typing import Any, Literal
 from gpocc_env.core.config import StrictConfig
 from perception.losses import LossConfig
 from perception.models import PRESETS, GPOccConfig, preset
+from perception.models.config import PresetName
 
 DeviceName = Literal["auto", "cpu", "cuda"]
 _DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
@@ -75,7 +76,7 @@ class TrainConfig(StrictConfig):
 
     data_dir: str
     out_dir: str
-    preset: str = "gpocc_pp"
+    preset: PresetName = "gpocc_pp"
     model_overrides: dict[str, Any] | None = None
     init_checkpoint: str | None = None
     prior_steps: int = 0

@@ -46,9 +46,19 @@ def _alive(pids: list[int]) -> list[int]:
 def test_killing_the_builder_ends_its_workers_and_their_shards(tmp_path, sig):
     out = tmp_path / "data"
     cmd = [sys.executable, "-m", "perception.data.cli", "--split", "val", "--num-scenes", "6"]
-    cmd += ["--shard-size", "1", "--frames", "8", "--image-size", "32", "--workers", "2", "--no-progress"]
+    cmd += [
+        "--sequences-per-shard",
+        "1",
+        "--frames-per-sequence",
+        "8",
+        "--image-size",
+        "32",
+        "--workers",
+        "2",
+        "--no-progress",
+    ]
     env = {**os.environ, "PYOPENGL_PLATFORM": "egl"}
-    proc = subprocess.Popen([*cmd, "--out", str(out)], cwd=ROOT, env=env, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen([*cmd, "--out-dir", str(out)], cwd=ROOT, env=env, stderr=subprocess.DEVNULL)
     try:
         deadline = time.monotonic() + 60
         while len([c for c in _children(proc.pid).values() if "spawn_main" in c]) < 2:

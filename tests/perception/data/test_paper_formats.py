@@ -166,8 +166,8 @@ def test_evaluation_cli_reads_the_layout_and_gives_the_same_numbers(exported, ti
     )
     results = {}
     for name, data, fmt in (("ref", reference, "gpocc"), ("eo", exported, "embodiedocc")):
-        args = ["--data", str(data), "--data-format", fmt, "--phase", "val", "--out", str(tmp_path / f"out_{name}"),
-                "--converted-data", str(tmp_path / "imported"), "--checkpoint", f"gpocc_pp={checkpoint}",
+        args = ["--data-dir", str(data), "--data-format", fmt, "--phase", "val", "--out-dir", str(tmp_path / f"out_{name}"),
+                "--converted-data", str(tmp_path / "imported"), "--checkpoints", f"gpocc_pp={checkpoint}",
                 "--no-progress", "--threads", "1"]  # fmt: skip
         assert main(args) == 0
         out = json.loads((tmp_path / f"out_{name}" / "results.json").read_text())
@@ -198,11 +198,11 @@ def test_training_cli_trains_on_the_layout(exported, tmp_path):
     from perception.training.cli import main
 
     status = main(
-        ["--data", str(exported), "--data-format", "embodiedocc", "--phase", "val",
-         "--converted-data", str(tmp_path / "imported"), "--out", str(tmp_path / "run"),
+        ["--data-dir", str(exported), "--data-format", "embodiedocc", "--phase", "val",
+         "--converted-data", str(tmp_path / "imported"), "--out-dir", str(tmp_path / "run"),
          "--preset", "gpocc_no_ray_sampling",
          "--model", '{"feature_dim": 16, "backbone_widths": [8, 8, 16, 16], "head_hidden": 16}',
-         "--monocular-steps", "2", "--warmup", "1", "--threads", "1", "--no-progress"]
+         "--monocular-steps", "2", "--warmup-steps", "1", "--num-threads", "1", "--no-progress"]
     )  # fmt: skip
     assert status == 0 and (tmp_path / "run" / "model.pt").is_file()
     assert read_manifest(tmp_path / "imported")["config"]["source_format"] == "embodiedocc"

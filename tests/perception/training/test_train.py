@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import socket
 
@@ -230,11 +231,25 @@ def test_config_checks(tiny_train_data, tmp_path):
 def test_cli_maps_the_prior_options_to_the_config():
     from perception.training.cli import config_from_args, parse_args
 
-    base = ["--data", "d", "--out", "o"]
+    base = ["--data-dir", "d", "--out-dir", "o"]
     assert config_from_args(parse_args([*base, "--freeze-prior"])).freeze_prior is True
     assert config_from_args(parse_args(base)).freeze_prior is False
     assert config_from_args(parse_args([*base, "--prior-lr-scale", "0.3"])).prior_lr_scale == 0.3
     assert config_from_args(parse_args(base)).prior_lr_scale == 1.0
+
+
+def test_cli_flags_are_the_field_names_and_old_names_still_work(caplog):
+    from perception.training.cli import DEPRECATED_FLAGS, config_from_args, parse_args
+
+    new = config_from_args(
+        parse_args(["--data-dir", "d", "--out-dir", "o", "--warmup-steps", "7", "--num-threads", "2"])
+    )
+    with caplog.at_level("WARNING"):
+        old = config_from_args(parse_args(["--data", "d", "--out", "o", "--warmup", "7", "--threads", "2"]))
+    assert old == new and new.warmup_steps == 7 and new.num_threads == 2
+    warned = [r.getMessage() for r in caplog.records if "deprecated" in r.getMessage()]
+    assert len(warned) == 4 and any("--warmup is deprecated" in m and "--warmup-steps" in m for m in warned)
+    assert set(DEPRECATED_FLAGS.values()) <= {f.name for f in dataclasses.fields(TrainConfig)}
 
 
 def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
@@ -242,19 +257,19 @@ def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
 
     status = main(
         [
-            "--data",
+            "--data-dir",
             str(tiny_train_data),
-            "--out",
+            "--out-dir",
             str(tmp_path),
             "--preset",
             "gpocc_no_ray_sampling",
-            "--model",
+            "--model-overrides",
             '{"feature_dim": 16, "backbone_widths": [8, 8, 16, 16], "head_hidden": 16}',
             "--monocular-steps",
             "2",
-            "--warmup",
+            "--warmup-steps",
             "1",
-            "--threads",
+            "--num-threads",
             "1",
             "--no-progress",
         ]
