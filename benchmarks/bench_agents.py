@@ -36,9 +36,9 @@ import numpy as np
 import torch
 
 from agents.evaluation.report import markdown_report, plot_curves
-from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
-from agents.sb3.config import TrainConfig
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -82,7 +82,7 @@ def _training_section(model: Path) -> list[str]:
             f"{s['n_envs']} workers, `nice -n 10` on a CPU shared with other jobs)."
         )
     if config_path.is_file():
-        c = TrainConfig.load_json(config_path)
+        c = PolicyTrainConfig.load_json(config_path)
         e = c.env
         out.append(
             f"- Observations {list(e.observation_keys)}, {e.image_size} px, reward `{e.reward}` "
@@ -139,7 +139,7 @@ def main() -> None:
     ppo = f"ppo={args.model}"
     t0 = time.perf_counter()
     oracle = run_scripted_eval(
-        ["random", "forward_turn", "frontier", ppo], EvalConfig(mapper="oracle", **base)
+        ["random", "forward_turn", "frontier", ppo], PolicyEvalConfig(mapper="oracle", **base)
     )
     oracle_s = time.perf_counter() - t0
     plot_curves(oracle, args.output.with_name("agents_oracle.png"))
@@ -197,7 +197,7 @@ def main() -> None:
         t0 = time.perf_counter()
         gp = run_scripted_eval(
             ["frontier", ppo],
-            EvalConfig(mapper="gpocc", mapper_checkpoint=str(args.gpocc_checkpoint), **g_base),
+            PolicyEvalConfig(mapper="gpocc", mapper_checkpoint=str(args.gpocc_checkpoint), **g_base),
         )
         plot_curves(gp, args.output.with_name("agents_gpocc.png"))
         lines += [

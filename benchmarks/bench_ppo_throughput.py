@@ -21,7 +21,7 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.env_factory import EnvSpec, ScenePoolSpec
-from agents.sb3.config import TrainConfig
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
 
 
@@ -46,7 +46,7 @@ def measure(workers: int, n_steps: int, rollouts: int) -> tuple[float, float]:
     """``(steady env steps/s, whole-run env steps/s)`` of one PPO run."""
     clock = RolloutClock()
     with tempfile.TemporaryDirectory() as out:
-        config = TrainConfig(
+        config = PolicyTrainConfig(
             total_timesteps=n_steps * workers * rollouts,
             env=EnvSpec(image_size=64, max_episode_steps=250),
             train_scenes=ScenePoolSpec(split="train", count=2 * workers),

@@ -1,12 +1,12 @@
 """Scripted-walk occupancy evaluation: coverage over steps, collisions, IoU / mIoU; tables, plots, videos."""
 
 from agents.evaluation.report import markdown_report, plot_curves, write_outputs
-from agents.evaluation.runner import EpisodeRecord, EvalConfig, EvalResults, run_scripted_eval
+from agents.evaluation.runner import EpisodeRecord, EvalResults, PolicyEvalConfig, run_scripted_eval
 
 __all__ = [
     "EpisodeRecord",
-    "EvalConfig",
     "EvalResults",
+    "PolicyEvalConfig",
     "markdown_report",
     "plot_curves",
     "run_scripted_eval",

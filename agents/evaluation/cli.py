@@ -16,21 +16,21 @@ import dataclasses
 import logging
 
 from agents.evaluation.report import markdown_report, write_outputs
-from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config_flags import add_config_flags, config_from_flags
 
-# Old flag names that differ from the EvalConfig field they set (deprecated, one release).
+# Old flag names that differ from the PolicyEvalConfig field they set (deprecated, one release).
 DEPRECATED_FLAGS: dict[str, str] = {"--deterministic": "deterministic_policies", "--videos": "video_episodes"}
 
 
 def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
     """The evaluation options shared by this CLI and ``python -m agents.sb3.evaluate``: one flag per
-    :class:`EvalConfig` field, and ``--debug``."""
+    :class:`PolicyEvalConfig` field, and ``--debug``."""
     add_config_flags(
         p,
-        EvalConfig,
+        PolicyEvalConfig,
         defaults={"output_dir": output_dir},
         aliases=DEPRECATED_FLAGS,
         help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
@@ -38,9 +38,9 @@ def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
     add_debug_flag(p)
 
 
-def eval_config_from_args(args: argparse.Namespace) -> EvalConfig:
-    """The :class:`EvalConfig` of options added by :func:`add_eval_arguments`."""
-    return config_from_flags(EvalConfig, args, [f.name for f in dataclasses.fields(EvalConfig)])
+def eval_config_from_args(args: argparse.Namespace) -> PolicyEvalConfig:
+    """The :class:`PolicyEvalConfig` of options added by :func:`add_eval_arguments`."""
+    return config_from_flags(PolicyEvalConfig, args, [f.name for f in dataclasses.fields(PolicyEvalConfig)])
 
 
 def build_parser() -> argparse.ArgumentParser:

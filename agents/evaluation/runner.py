@@ -37,7 +37,7 @@ AgentFactory = Callable[[int], ScriptedAgent]  # seed -> agent
 
 
 @dataclass(frozen=True)
-class EvalConfig(StrictConfig):
+class PolicyEvalConfig(StrictConfig):
     """Attributes:
     split: Split of the evaluation scenes (``val`` = held out from training).
     scenes: Scenes of the pool (split indices ``first_scene .. first_scene + scenes - 1``).
@@ -75,16 +75,16 @@ class EvalConfig(StrictConfig):
         for name in ("scenes", "episodes", "steps"):
             v = getattr(self, name)
             if not (is_int(v) and v > 0):
-                raise ValueError(f"EvalConfig.{name} must be a positive int, got {v!r}")
+                raise ValueError(f"PolicyEvalConfig.{name} must be a positive int, got {v!r}")
         for name in ("metric_every", "video_episodes", "first_scene"):
             v = getattr(self, name)
             if not (is_int(v) and v >= 0):
-                raise ValueError(f"EvalConfig.{name} must be an int >= 0, got {v!r}")
+                raise ValueError(f"PolicyEvalConfig.{name} must be an int >= 0, got {v!r}")
         if self.mapper == "gpocc" and self.mapper_checkpoint is None:
             object.__setattr__(self, "mapper_checkpoint", DEFAULT_GPOCC_CHECKPOINT)
         if self.mapper == "gpocc" and not Path(self.mapper_checkpoint).is_file():  # type: ignore[arg-type]
             raise FileNotFoundError(
-                f"EvalConfig: mapper='gpocc' needs a GPOcc++ checkpoint; none at {self.mapper_checkpoint!r}"
+                f"PolicyEvalConfig: mapper='gpocc' needs a GPOcc++ checkpoint; none at {self.mapper_checkpoint!r}"
             )
 
     def env_spec(self) -> EnvSpec:
@@ -126,7 +126,7 @@ class EpisodeRecord:
 class EvalResults:
     """All episodes of an evaluation, in the order they ran."""
 
-    config: EvalConfig
+    config: PolicyEvalConfig
     agents: list[str]
     records: list[EpisodeRecord]
 
@@ -158,7 +158,7 @@ def _run_episode(
     episode: int,
     scene_index: int,
     seed: int,
-    cfg: EvalConfig,
+    cfg: PolicyEvalConfig,
     video_path: Path | None,
 ) -> EpisodeRecord:
     t0 = time.perf_counter()
@@ -199,7 +199,7 @@ def _run_episode(
 
 def run_scripted_eval(
     agents: Mapping[str, AgentFactory] | Sequence[str],
-    config: EvalConfig | None = None,
+    config: PolicyEvalConfig | None = None,
 ) -> EvalResults:
     """Run every agent for ``config.episodes`` episodes (see the module docstring).
 
@@ -210,7 +210,7 @@ def run_scripted_eval(
     """
     from tqdm.auto import tqdm
 
-    cfg = config or EvalConfig()
+    cfg = config or PolicyEvalConfig()
     factories = resolve_agents(agents, cfg.deterministic_policies, cfg.trust_pickle)
     pool_spec = ScenePoolSpec(split=cfg.split, count=cfg.scenes, first=cfg.first_scene)
     env = make_env(cfg.env_spec(), pool_spec, render_mode="rgb_array" if cfg.video_episodes else None)

@@ -49,7 +49,7 @@ CONFIG_FILE = "train_config.json"
 
 
 @dataclass(frozen=True)
-class TrainConfig(StrictConfig):
+class PolicyTrainConfig(StrictConfig):
     """One training run.
 
     Attributes:
@@ -107,31 +107,33 @@ class TrainConfig(StrictConfig):
 
     def __post_init__(self) -> None:
         if not isinstance(self.algo, str) or not self.algo:
-            raise ValueError(f"TrainConfig.algo must be an SB3 algorithm name, got {self.algo!r}")
+            raise ValueError(f"PolicyTrainConfig.algo must be an SB3 algorithm name, got {self.algo!r}")
         for name in ("total_timesteps", "n_envs", "eval_episodes", "eval_episode_steps"):
             v = getattr(self, name)
             if not (is_int(v) and v > 0):
-                raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
+                raise ValueError(f"PolicyTrainConfig.{name} must be a positive int, got {v!r}")
         for name in ("eval_freq", "checkpoint_freq"):
             v = getattr(self, name)
             if not (is_int(v) and v >= 0):
-                raise ValueError(f"TrainConfig.{name} must be an int >= 0, got {v!r}")
+                raise ValueError(f"PolicyTrainConfig.{name} must be an int >= 0, got {v!r}")
         if self.time_limit_s is not None and not self.time_limit_s > 0:
-            raise ValueError(f"TrainConfig.time_limit_s must be positive or None, got {self.time_limit_s!r}")
+            raise ValueError(
+                f"PolicyTrainConfig.time_limit_s must be positive or None, got {self.time_limit_s!r}"
+            )
         if self.torch_threads is not None and not (is_int(self.torch_threads) and self.torch_threads > 0):
             raise ValueError(
-                f"TrainConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
+                f"PolicyTrainConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
             )
         if self.vec_env not in ("subproc", "dummy"):
-            raise ValueError(f"TrainConfig.vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
+            raise ValueError(f"PolicyTrainConfig.vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
         if self.algo_kwargs is not None and not isinstance(self.algo_kwargs, Mapping):
             raise TypeError(
-                f"TrainConfig.algo_kwargs must be a mapping or None, got {type(self.algo_kwargs)}"
+                f"PolicyTrainConfig.algo_kwargs must be a mapping or None, got {type(self.algo_kwargs)}"
             )
         if not isinstance(self.trust_pickle, bool):
-            raise ValueError(f"TrainConfig.trust_pickle must be a bool, got {self.trust_pickle!r}")
+            raise ValueError(f"PolicyTrainConfig.trust_pickle must be a bool, got {self.trust_pickle!r}")
         if self.resume is not None and not Path(self.resume).is_file():
-            raise FileNotFoundError(f"TrainConfig.resume: no saved policy at {self.resume!r}")
+            raise FileNotFoundError(f"PolicyTrainConfig.resume: no saved policy at {self.resume!r}")
         if self.resume is not None and Path(self.resume).suffix.lower() == ".zip" and not self.trust_pickle:
             from agents.sb3.policy_io import untrusted_zip_error
 
@@ -149,7 +151,7 @@ class TrainConfig(StrictConfig):
         atomic_write_text(path, json.dumps(data, indent=2, default=list))
 
     @classmethod
-    def load_json(cls, path: str | Path) -> TrainConfig:
+    def load_json(cls, path: str | Path) -> PolicyTrainConfig:
         """The config a run saved (``output_dir/train_config.json``)."""
         data = json.loads(Path(path).read_text())
         data["env"]["observation_keys"] = tuple(data["env"]["observation_keys"])

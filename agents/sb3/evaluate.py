@@ -15,14 +15,14 @@ from dataclasses import replace
 from pathlib import Path
 
 from agents.evaluation.cli import add_eval_arguments, eval_config_from_args, publish_results
-from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted_eval
 from agents.sb3.policy_agent import PolicyAgent
 from gpocc_env.core.cli import run_cli
 
 
 def evaluate_saved_policy(
     model_path: str | Path,
-    config: EvalConfig | None = None,
+    config: PolicyEvalConfig | None = None,
     compare: tuple[str, ...] = (),
     label: str = "policy",
     trust_pickle: bool = False,
@@ -38,7 +38,7 @@ def evaluate_saved_policy(
         name=label,
         trust_pickle=trust_pickle or bool(config and config.trust_pickle),
     )
-    config = config or EvalConfig()
+    config = config or PolicyEvalConfig()
     if agent.train_config is not None:
         config = replace(config, image_size=agent.train_config.env.image_size)
     from agents.evaluation.runner import resolve_agents

@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.sb3.config import CONFIG_FILE, TrainConfig
+from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.scripted.base import Observation, ScriptedAgent
 
 
@@ -28,7 +28,7 @@ class PolicyAgent(ScriptedAgent):
         model: Any,
         deterministic: bool = True,
         name: str = "ppo",
-        train_config: TrainConfig | None = None,
+        train_config: PolicyTrainConfig | None = None,
     ) -> None:
         super().__init__(None)
         self.model = model
@@ -63,7 +63,7 @@ class PolicyAgent(ScriptedAgent):
         config = None
         for folder in (path.parent, path.parent.parent):
             if (folder / CONFIG_FILE).is_file():
-                config = TrainConfig.load_json(folder / CONFIG_FILE)
+                config = PolicyTrainConfig.load_json(folder / CONFIG_FILE)
                 break
         if path.suffix.lower() == ".zip":
             algo = config.algo if config is not None else "PPO"

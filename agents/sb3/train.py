@@ -1,6 +1,6 @@
 """Train an SB3 policy on ``GPOcc/Explore-v0``: ``MultiInputPolicy`` + :class:`ExploreFeaturesExtractor`.
 
-A run folder holds ``train_config.json`` (the full :class:`TrainConfig`, so that evaluation rebuilds
+A run folder holds ``train_config.json`` (the full :class:`PolicyTrainConfig`, so that evaluation rebuilds
 the same env), ``policy.pt`` + ``policy.json`` (final policy, weights only: what evaluation and
 ``--resume`` load without trusting a pickle; :mod:`agents.sb3.policy_io`), ``model.zip`` (the same
 as SB3 saves it, for SB3's own tools), ``checkpoints/`` (every ``checkpoint_freq`` steps, both
@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.env_factory import make_vec_env
-from agents.sb3.config import CONFIG_FILE, TrainConfig
+from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
 from agents.sb3.policy_io import POLICY_FILE, load_policy_into, load_sb3_zip, save_policy
 from gpocc_env.core.files import atomic_path, atomic_write_text
@@ -61,7 +61,7 @@ def algorithm_class(name: str) -> type:
     return cls
 
 
-def policy_kwargs(config: TrainConfig) -> dict[str, Any]:
+def policy_kwargs(config: PolicyTrainConfig) -> dict[str, Any]:
     kwargs: dict[str, Any] = {
         "features_extractor_class": ExploreFeaturesExtractor,
         "features_extractor_kwargs": {"config": config.features},
@@ -129,7 +129,7 @@ def _policy_callbacks() -> tuple[type, type]:
     return Checkpoint, SaveBestPolicy
 
 
-def _callbacks(config: TrainConfig, out: Path) -> list[Any]:
+def _callbacks(config: PolicyTrainConfig, out: Path) -> list[Any]:
     from dataclasses import replace
 
     from stable_baselines3.common.callbacks import EvalCallback
@@ -165,7 +165,7 @@ def _callbacks(config: TrainConfig, out: Path) -> list[Any]:
     return callbacks
 
 
-def train_policy(config: TrainConfig, callbacks: list[Any] | None = None) -> TrainResult:
+def train_policy(config: PolicyTrainConfig, callbacks: list[Any] | None = None) -> TrainResult:
     """Train (or resume) a policy as ``config`` says and save it; see the module docstring for the outputs.
 
     Args:
@@ -183,7 +183,7 @@ def train_policy(config: TrainConfig, callbacks: list[Any] | None = None) -> Tra
         torch.set_num_threads(threads)  # leave the caller's process as it was
 
 
-def _train(config: TrainConfig, extra_callbacks: list[Any]) -> TrainResult:
+def _train(config: PolicyTrainConfig, extra_callbacks: list[Any]) -> TrainResult:
     out = Path(config.output_dir)
     algo = algorithm_class(config.algo)  # an unknown name fails before anything is written
     created = [p for p in (out, out / CONFIG_FILE, out / "monitor") if not p.exists()]
@@ -210,7 +210,7 @@ def _remove_unsaved_run(out: Path, created: list[Path]) -> None:
         out.rmdir()
 
 
-def _train_in(config: TrainConfig, algo: type, out: Path, extra_callbacks: list[Any]) -> TrainResult:
+def _train_in(config: PolicyTrainConfig, algo: type, out: Path, extra_callbacks: list[Any]) -> TrainResult:
     config.save_json(out / CONFIG_FILE)
     (out / "monitor").mkdir(exist_ok=True)
     venv = make_vec_env(

@@ -4,7 +4,7 @@ Examples:
     python -m agents.sb3.train_cli --total-timesteps 30000 --n-envs 2 --output-dir runs/ppo
     python -m agents.sb3.train_cli --reward both --algo A2C --output-dir runs/a2c
     python -m agents.sb3.train_cli --resume runs/ppo/policy.pt --total-timesteps 10000 --output-dir runs/ppo
-    python -m agents.sb3.train_cli --config my_run.json      # a TrainConfig as JSON (unknown keys are errors)
+    python -m agents.sb3.train_cli --config my_run.json      # a PolicyTrainConfig as JSON (unknown keys are errors)
 """
 
 from __future__ import annotations
@@ -17,12 +17,12 @@ from pathlib import Path
 
 from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.sb3 import TRUST_PICKLE_HELP
-from agents.sb3.config import TrainConfig
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config_flags import add_config_flags, flag_values
 
-# Fields of TrainConfig without a generated flag: ``env`` has one flag per EnvSpec field instead, and
+# Fields of PolicyTrainConfig without a generated flag: ``env`` has one flag per EnvSpec field instead, and
 # the scene pools have the count shortcuts ``--train-scenes`` / ``--eval-scenes``.
 _HAND_WRITTEN: tuple[str, ...] = ("env", "train_scenes", "eval_scenes")
 DEPRECATED_FLAGS: dict[str, str] = {"--episode-steps": "max_episode_steps"}  # EnvSpec's field
@@ -34,11 +34,11 @@ def build_parser() -> argparse.ArgumentParser:
         description=__doc__,
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    p.add_argument("--config", type=Path, help="TrainConfig JSON; the flags below override it")
-    train = p.add_argument_group("training (TrainConfig fields; a flag overrides --config)")
+    p.add_argument("--config", type=Path, help="PolicyTrainConfig JSON; the flags below override it")
+    train = p.add_argument_group("training (PolicyTrainConfig fields; a flag overrides --config)")
     add_config_flags(
         train,
-        TrainConfig,
+        PolicyTrainConfig,
         exclude=_HAND_WRITTEN,
         overrides_only=True,
         help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
@@ -51,20 +51,20 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _config_file(path: Path) -> TrainConfig:
+def _config_file(path: Path) -> PolicyTrainConfig:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
         raise ValueError(f"--config {path}: cannot read it as JSON ({exc})") from exc
     if not isinstance(data, dict):
         raise ValueError(f"--config {path}: expected a JSON object, got {type(data).__name__}")
-    return TrainConfig.from_dict(data)
+    return PolicyTrainConfig.from_dict(data)
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    """The :class:`TrainConfig` of ``--config`` (or the defaults) with the flags given applied."""
-    base = _config_file(args.config) if args.config else TrainConfig()
-    changes = flag_values(TrainConfig, args, [n for n in TRAIN_FIELDS if n not in _HAND_WRITTEN])
+def config_from_args(args: argparse.Namespace) -> PolicyTrainConfig:
+    """The :class:`PolicyTrainConfig` of ``--config`` (or the defaults) with the flags given applied."""
+    base = _config_file(args.config) if args.config else PolicyTrainConfig()
+    changes = flag_values(PolicyTrainConfig, args, [n for n in TRAIN_FIELDS if n not in _HAND_WRITTEN])
     env = flag_values(EnvSpec, args, ENV_FIELDS)
     if env:
         changes["env"] = replace(base.env, **env)
@@ -75,7 +75,7 @@ def config_from_args(args: argparse.Namespace) -> TrainConfig:
     return replace(base, **changes)
 
 
-TRAIN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(TrainConfig))
+TRAIN_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(PolicyTrainConfig))
 ENV_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(EnvSpec))
 
 

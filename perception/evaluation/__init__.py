@@ -10,13 +10,13 @@ from perception.evaluation.protocols import (
     sequence_frames,
 )
 from perception.evaluation.report import write_report
-from perception.evaluation.run import ROLE_NAMES, EvalConfig, evaluate
+from perception.evaluation.run import ROLE_NAMES, OccupancyEvalConfig, evaluate
 
 __all__ = [
     "ROLE_NAMES",
     "DepthBackprojectionMethod",
-    "EvalConfig",
     "ModelMethod",
+    "OccupancyEvalConfig",
     "OracleMethod",
     "ProtocolResult",
     "evaluate",

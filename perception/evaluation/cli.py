@@ -31,7 +31,7 @@ from perception.evaluation.run import (
     NO_PRUNING_NAME,
     ROLE_NAMES,
     WITH_PRUNING_NAME,
-    EvalConfig,
+    OccupancyEvalConfig,
     evaluate,
 )
 
@@ -48,9 +48,9 @@ def parse_rule(text: str) -> float | str:
         ) from exc
 
 
-# EvalConfig fields whose flag is hand-written: ROLE=PATH pairs, and a number or a rule name.
+# OccupancyEvalConfig fields whose flag is hand-written: ROLE=PATH pairs, and a number or a rule name.
 _HAND_WRITTEN: tuple[str, ...] = ("checkpoints", "embodied_occupancy_threshold")
-# Old flag names that differ from the EvalConfig field they set (deprecated, one release).
+# Old flag names that differ from the OccupancyEvalConfig field they set (deprecated, one release).
 DEPRECATED_FLAGS: dict[str, str | tuple[str, bool]] = {
     "--data": "data_dir",
     "--out": "out_dir",
@@ -63,7 +63,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="python -m perception.evaluation.cli", description=__doc__.split("\n")[0]
     )
-    add_config_flags(p, EvalConfig, exclude=_HAND_WRITTEN, aliases=DEPRECATED_FLAGS)
+    add_config_flags(p, OccupancyEvalConfig, exclude=_HAND_WRITTEN, aliases=DEPRECATED_FLAGS)
     add_data_format_flags(p, phase="val")
     p.add_argument(
         "--checkpoints",
@@ -135,9 +135,9 @@ def _evaluate(args: argparse.Namespace, pairs: list[tuple[str, str]]) -> None:
         else args.pruning_ablation_of
     )
     config = config_from_flags(
-        EvalConfig,
+        OccupancyEvalConfig,
         args,
-        [f.name for f in dataclasses.fields(EvalConfig) if f.name not in _HAND_WRITTEN],
+        [f.name for f in dataclasses.fields(OccupancyEvalConfig) if f.name not in _HAND_WRITTEN],
         data_dir=args.data_dir,
         pruning_ablation_of=pruning_ablation,
         checkpoints=tuple(pairs),

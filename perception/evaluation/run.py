@@ -57,7 +57,7 @@ CARVING_SUFFIX = " + free-space carving"  # row of ``carving_of``: ROLE_NAMES[ro
 
 
 @dataclass(frozen=True)
-class EvalConfig(StrictConfig):
+class OccupancyEvalConfig(StrictConfig):
     """Attributes:
     data_dir: Evaluation data set folder (e.g. the val split).
     out_dir: Where ``results.json`` / ``results.md`` go.
@@ -102,42 +102,46 @@ class EvalConfig(StrictConfig):
         # First: with a wrong --data every other setting is moot, and a role error would hide it.
         if not Path(self.data_dir).is_dir():
             raise FileNotFoundError(
-                f"EvalConfig.data_dir: no data set folder {self.data_dir!r} "
+                f"OccupancyEvalConfig.data_dir: no data set folder {self.data_dir!r} "
                 "(build one with `python -m perception.data.cli --split val ...`)"
             )
         object.__setattr__(self, "checkpoints", tuple((str(r), str(p)) for r, p in self.checkpoints))
         roles = [r for r, _ in self.checkpoints]
         bad = [r for r in roles if r not in ROLE_NAMES]
         if bad:
-            raise ValueError(f"EvalConfig.checkpoints: unknown roles {bad}; known: {sorted(ROLE_NAMES)}")
+            raise ValueError(
+                f"OccupancyEvalConfig.checkpoints: unknown roles {bad}; known: {sorted(ROLE_NAMES)}"
+            )
         if len(set(roles)) != len(roles):
-            raise ValueError(f"EvalConfig.checkpoints: a role appears twice: {roles}")
+            raise ValueError(f"OccupancyEvalConfig.checkpoints: a role appears twice: {roles}")
         if self.baselines and self.main not in roles:
-            raise ValueError(f"EvalConfig.main={self.main!r} must be one of the given roles {roles}")
+            raise ValueError(f"OccupancyEvalConfig.main={self.main!r} must be one of the given roles {roles}")
         if self.pruning_ablation_of is not None and self.pruning_ablation_of not in roles:
             raise ValueError(
-                f"EvalConfig.pruning_ablation_of={self.pruning_ablation_of!r} must be one of {roles} or None"
+                f"OccupancyEvalConfig.pruning_ablation_of={self.pruning_ablation_of!r} must be one of {roles} or None"
             )
         if self.carving_of is not None and self.carving_of not in roles:
-            raise ValueError(f"EvalConfig.carving_of={self.carving_of!r} must be one of {roles} or None")
+            raise ValueError(
+                f"OccupancyEvalConfig.carving_of={self.carving_of!r} must be one of {roles} or None"
+            )
         rule = self.embodied_occupancy_threshold
         if isinstance(rule, str):
             if rule not in EMBODIED_RULES:
                 raise ValueError(
-                    f"EvalConfig.embodied_occupancy_threshold must be one of {EMBODIED_RULES} or a "
+                    f"OccupancyEvalConfig.embodied_occupancy_threshold must be one of {EMBODIED_RULES} or a "
                     f"threshold in (0, 1), got {rule!r}"
                 )
         else:
-            check_occupancy_threshold(rule, "EvalConfig.embodied_occupancy_threshold")
+            check_occupancy_threshold(rule, "OccupancyEvalConfig.embodied_occupancy_threshold")
         if self.pruning_ablation_only and (self.pruning_ablation_of is None or self.baselines):
             raise ValueError(
-                "EvalConfig.pruning_ablation_only needs pruning_ablation_of set and baselines=False"
+                "OccupancyEvalConfig.pruning_ablation_only needs pruning_ablation_of set and baselines=False"
             )
         if self.frame_stride < 1 or (self.max_sequences is not None and self.max_sequences < 1):
-            raise ValueError("EvalConfig: frame_stride and max_sequences must be >= 1")
+            raise ValueError("OccupancyEvalConfig: frame_stride and max_sequences must be >= 1")
         for _, path in self.checkpoints:
             if not Path(path).is_file():
-                raise FileNotFoundError(f"EvalConfig: checkpoint {path} does not exist")
+                raise FileNotFoundError(f"OccupancyEvalConfig: checkpoint {path} does not exist")
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)
@@ -152,7 +156,7 @@ def pruning_ablation(model: GPOccModel) -> tuple[str, float]:
     return WITH_PRUNING_NAME, PAPER_PRUNE_TAU
 
 
-def evaluate(config: EvalConfig) -> dict[str, Any]:
+def evaluate(config: OccupancyEvalConfig) -> dict[str, Any]:
     """Run every method on both protocols; write ``results.json`` and ``results.md``; return the results."""
     if config.threads:
         torch.set_num_threads(config.threads)

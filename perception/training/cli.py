@@ -27,10 +27,10 @@ import logging
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config_flags import add_config_flags, config_from_flags
 from perception.data.paper import add_data_format_flags, resolve_data_dir
-from perception.training.config import TrainConfig
+from perception.training.config import OccupancyTrainConfig
 from perception.training.loop import train
 
-# Old flag names that differ from the TrainConfig field they set (deprecated, one release).
+# Old flag names that differ from the OccupancyTrainConfig field they set (deprecated, one release).
 DEPRECATED_FLAGS: dict[str, str] = {
     "--data": "data_dir",
     "--out": "out_dir",
@@ -43,7 +43,7 @@ DEPRECATED_FLAGS: dict[str, str] = {
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m perception.training.cli", description=__doc__.split("\n")[0])
-    add_config_flags(p, TrainConfig, aliases=DEPRECATED_FLAGS)
+    add_config_flags(p, OccupancyTrainConfig, aliases=DEPRECATED_FLAGS)
     add_data_format_flags(p, phase="train")
     add_debug_flag(p)
     args = p.parse_args(argv)
@@ -51,11 +51,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return args
 
 
-def config_from_args(args: argparse.Namespace) -> TrainConfig:
-    return config_from_flags(TrainConfig, args, CONFIG_FIELDS)
+def config_from_args(args: argparse.Namespace) -> OccupancyTrainConfig:
+    return config_from_flags(OccupancyTrainConfig, args, CONFIG_FIELDS)
 
 
-CONFIG_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(TrainConfig))
+CONFIG_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(OccupancyTrainConfig))
 
 
 def main(argv: list[str] | None = None) -> int:

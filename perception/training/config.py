@@ -29,7 +29,7 @@ _FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_sc
 
 
 @dataclass(frozen=True)
-class TrainConfig(StrictConfig):
+class OccupancyTrainConfig(StrictConfig):
     """One training run.
 
     Attributes:
@@ -107,7 +107,7 @@ class TrainConfig(StrictConfig):
         object.__setattr__(self, "data_dir", str(self.data_dir))
         object.__setattr__(self, "out_dir", str(self.out_dir))
         if self.preset not in PRESETS:
-            raise ValueError(f"TrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
+            raise ValueError(f"OccupancyTrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
         for name in (
             "prior_steps",
             "monocular_steps",
@@ -118,55 +118,61 @@ class TrainConfig(StrictConfig):
         ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-                raise ValueError(f"TrainConfig.{name} must be a non-negative int, got {v!r}")
+                raise ValueError(f"OccupancyTrainConfig.{name} must be a non-negative int, got {v!r}")
         for name in ("clip_length", "batch_size", "prior_batch_size", "checkpoint_every", "log_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"TrainConfig.{name} must be a positive int, got {v!r}")
+                raise ValueError(f"OccupancyTrainConfig.{name} must be a positive int, got {v!r}")
         if self.total_steps == 0:
-            raise ValueError("TrainConfig: prior_steps + monocular_steps + temporal_steps must be > 0")
+            raise ValueError(
+                "OccupancyTrainConfig: prior_steps + monocular_steps + temporal_steps must be > 0"
+            )
         if not self.lr > 0 or not 0 <= self.min_lr_ratio <= 1:
             raise ValueError(
-                f"TrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
+                f"OccupancyTrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
             )
         if self.prior_lr is not None and not self.prior_lr > 0:
-            raise ValueError(f"TrainConfig.prior_lr must be > 0 or None, got {self.prior_lr}")
+            raise ValueError(f"OccupancyTrainConfig.prior_lr must be > 0 or None, got {self.prior_lr}")
         if not isinstance(self.freeze_prior, bool):
-            raise ValueError(f"TrainConfig.freeze_prior must be a bool, got {self.freeze_prior!r}")
+            raise ValueError(f"OccupancyTrainConfig.freeze_prior must be a bool, got {self.freeze_prior!r}")
         if self.freeze_prior and self.prior_steps:
             raise ValueError(
-                "TrainConfig: freeze_prior=True with prior_steps > 0 would freeze the prior stage 0 trains; "
+                "OccupancyTrainConfig: freeze_prior=True with prior_steps > 0 would freeze the prior stage 0 trains; "
                 "run stage 0 alone, then start the occupancy run from its model.pt (init_checkpoint)"
             )
         if not 0 < self.prior_lr_scale <= 1:
-            raise ValueError(f"TrainConfig.prior_lr_scale must be in (0, 1], got {self.prior_lr_scale!r}")
+            raise ValueError(
+                f"OccupancyTrainConfig.prior_lr_scale must be in (0, 1], got {self.prior_lr_scale!r}"
+            )
         if self.freeze_prior and self.prior_lr_scale != 1:
             raise ValueError(
-                "TrainConfig: freeze_prior=True keeps the prior fixed, so prior_lr_scale "
+                "OccupancyTrainConfig: freeze_prior=True keeps the prior fixed, so prior_lr_scale "
                 f"{self.prior_lr_scale} would do nothing; set one of them"
             )
         if self.weight_decay < 0 or not self.grad_clip > 0:
             raise ValueError(
-                f"TrainConfig: need weight_decay >= 0 and grad_clip > 0, got {self.weight_decay}, {self.grad_clip}"
+                f"OccupancyTrainConfig: need weight_decay >= 0 and grad_clip > 0, got {self.weight_decay}, {self.grad_clip}"
             )
         if self.device not in _DEVICES:
-            raise ValueError(f"TrainConfig.device must be one of {_DEVICES}, got {self.device!r}")
+            raise ValueError(f"OccupancyTrainConfig.device must be one of {_DEVICES}, got {self.device!r}")
         if self.max_steps_this_run is not None and self.max_steps_this_run < 1:
             raise ValueError(
-                f"TrainConfig.max_steps_this_run must be >= 1 or None, got {self.max_steps_this_run}"
+                f"OccupancyTrainConfig.max_steps_this_run must be >= 1 or None, got {self.max_steps_this_run}"
             )
         if not isinstance(self.loss, LossConfig):
-            raise ValueError(f"TrainConfig.loss must be a LossConfig, got {type(self.loss).__name__}")
+            raise ValueError(
+                f"OccupancyTrainConfig.loss must be a LossConfig, got {type(self.loss).__name__}"
+            )
         model = self.model_config()  # validates the overrides
         if self.temporal_steps > 0:
             if model.fusion != "temporal":
                 raise ValueError(
-                    f"TrainConfig: temporal_steps > 0 needs a model with temporal fusion; preset {self.preset!r} "
+                    f"OccupancyTrainConfig: temporal_steps > 0 needs a model with temporal fusion; preset {self.preset!r} "
                     f"has fusion={model.fusion!r}"
                 )
             if not 2 <= self.clip_length <= model.cache_window:
                 raise ValueError(
-                    f"TrainConfig.clip_length must be in 2..cache_window={model.cache_window} for the temporal "
+                    f"OccupancyTrainConfig.clip_length must be in 2..cache_window={model.cache_window} for the temporal "
                     f"stage, got {self.clip_length}"
                 )
 

@@ -48,7 +48,7 @@ def resolve_device(name: str, local_rank: int) -> torch.device:
     """``"auto"`` -> cuda:<local_rank> when a GPU is available, else cpu."""
     if name == "cuda" or (name == "auto" and torch.cuda.is_available()):
         if not torch.cuda.is_available():
-            raise RuntimeError("TrainConfig.device='cuda' but torch.cuda.is_available() is False")
+            raise RuntimeError("OccupancyTrainConfig.device='cuda' but torch.cuda.is_available() is False")
         return torch.device("cuda", local_rank % torch.cuda.device_count())
     return torch.device("cpu")
 

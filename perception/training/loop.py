@@ -37,7 +37,7 @@ from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, local_grids_of
 from perception.losses import LossConfig, depth_huber_loss, total_loss
 from perception.models import GPOccModel
-from perception.training.config import TrainConfig
+from perception.training.config import OccupancyTrainConfig
 from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
 from perception.training.schedule import batch_indices, lr_factor
 from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
@@ -135,7 +135,7 @@ def _collate(items: list[dict[str, Tensor]], device: torch.device) -> dict[str, 
 class Trainer:
     """A training run (see the module docstring); :meth:`run` trains and returns the model checkpoint."""
 
-    def __init__(self, config: TrainConfig) -> None:
+    def __init__(self, config: OccupancyTrainConfig) -> None:
         self.config = config
         if config.num_threads:
             torch.set_num_threads(config.num_threads)
@@ -147,7 +147,9 @@ class Trainer:
             try:
                 fresh = self.model.warm_start(load_checkpoint(config.init_checkpoint).model.state_dict())
             except ValueError as exc:
-                raise ValueError(f"TrainConfig.init_checkpoint {config.init_checkpoint}: {exc}") from exc
+                raise ValueError(
+                    f"OccupancyTrainConfig.init_checkpoint {config.init_checkpoint}: {exc}"
+                ) from exc
             if fresh:
                 logger.info("%s lacks %s: they start as identities", config.init_checkpoint, fresh)
         self.model.train()
@@ -160,7 +162,7 @@ class Trainer:
         state_path = self.out_dir / STATE_NAME
         if config.resume and state_path.is_file():
             payload = load_state(
-                state_path, config.to_dict(), added_defaults=TrainConfig.added_field_defaults()
+                state_path, config.to_dict(), added_defaults=OccupancyTrainConfig.added_field_defaults()
             )
             self.model.load_state_dict(payload["model"])
             self.optimizer.load_state_dict(payload["optimizer"])
@@ -291,6 +293,6 @@ class Trainer:
         return path
 
 
-def train(config: TrainConfig) -> Path:
+def train(config: OccupancyTrainConfig) -> Path:
     """Train (or resume) the run ``config`` describes; returns the path of its ``model.pt`` checkpoint."""
     return Trainer(config).run()

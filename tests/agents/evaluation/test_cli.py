@@ -7,7 +7,7 @@ import json
 import pytest
 
 from agents.evaluation.cli import main
-from agents.evaluation.runner import EvalConfig, resolve_agents
+from agents.evaluation.runner import PolicyEvalConfig, resolve_agents
 
 
 def test_cli_writes_table_plot_and_json(tmp_path, capsys):
@@ -30,6 +30,6 @@ def test_eval_config_and_agent_names_are_checked(tmp_path):
     with pytest.raises(ValueError, match="unknown scripted agent"):
         resolve_agents(["nope"])
     with pytest.raises(FileNotFoundError, match="GPOcc"):
-        EvalConfig(mapper="gpocc", mapper_checkpoint=str(tmp_path / "none.pt"))
+        PolicyEvalConfig(mapper="gpocc", mapper_checkpoint=str(tmp_path / "none.pt"))
     with pytest.raises(ValueError, match="steps"):
-        EvalConfig(steps=0)
+        PolicyEvalConfig(steps=0)

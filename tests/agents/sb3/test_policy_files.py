@@ -13,7 +13,7 @@ import pytest
 import torch
 
 from agents.evaluation.cli import main as eval_main
-from agents.sb3.config import TrainConfig
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.evaluate import main as evaluate_main
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import (
@@ -60,7 +60,7 @@ def test_a_pickled_zip_is_refused_without_trust_pickle_and_runs_nothing(tmp_path
     with pytest.raises(PolicyFileError, match="refused"):
         PolicyAgent.load(path)
     with pytest.raises(PolicyFileError, match="refused"):
-        TrainConfig(resume=str(path))
+        PolicyTrainConfig(resume=str(path))
     assert not marker.exists() and not (tmp_path / "out").exists()
     # The file really is dangerous: trusted, SB3 unpickles it and the file appears.
     with pytest.raises(Exception):  # noqa: B017  (what fails after the pickle ran does not matter)
@@ -98,7 +98,7 @@ class _SpacesEnv(gym.Env):
 
 def test_weights_only_policy_round_trip_and_faults(tmp_path):
     assert space_from_json(json.loads(json.dumps(space_to_json(_space())))) == _space()
-    config = TrainConfig()
+    config = PolicyTrainConfig()
     algo = algorithm_class("PPO")
     model = algo(
         "MultiInputPolicy", _SpacesEnv(), policy_kwargs=policy_kwargs(config), n_steps=8, batch_size=8, seed=0

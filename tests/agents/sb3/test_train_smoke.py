@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from agents.env_factory import EnvSpec, ScenePoolSpec
-from agents.evaluation import EvalConfig, run_scripted_eval
-from agents.sb3.config import TrainConfig
+from agents.evaluation import PolicyEvalConfig, run_scripted_eval
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import load_policy
 from agents.sb3.train import algorithm_class, train_policy
 
 
-def _config(tmp_path, **changes) -> TrainConfig:
-    base = TrainConfig(
+def _config(tmp_path, **changes) -> PolicyTrainConfig:
+    base = PolicyTrainConfig(
         total_timesteps=128,
         env=EnvSpec(image_size=32, max_episode_steps=48),
         train_scenes=ScenePoolSpec(split="val", count=1, first=1),
@@ -51,7 +51,7 @@ def test_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path):
     assert not [p for p in run.rglob("*.tmp*")]  # every file was written through a temporary one
     assert any((run / "tb").rglob("events.out.tfevents*"))
     assert json.loads((run / "summary.json").read_text())["trained_steps"] == 128
-    assert TrainConfig.load_json(run / "train_config.json").env == config.env
+    assert PolicyTrainConfig.load_json(run / "train_config.json").env == config.env
 
     first = algorithm_class("PPO").load(str(result.model_path))  # our own file: trusted
     before = [p.detach().clone() for p in first.policy.parameters()]
@@ -67,7 +67,7 @@ def test_ppo_trains_saves_resumes_loads_and_evaluates(tmp_path):
     assert agent.train_config is not None and agent.train_config.env.image_size == 32
     results = run_scripted_eval(
         {"ppo": lambda seed: agent},
-        EvalConfig(scenes=1, first_scene=1, episodes=1, steps=6, image_size=32, metric_every=0),
+        PolicyEvalConfig(scenes=1, first_scene=1, episodes=1, steps=6, image_size=32, metric_every=0),
     )
     (rec,) = results.records
     assert len(rec.area_m2) == 7 and rec.area_m2[-1] >= rec.area_m2[0]
@@ -84,11 +84,11 @@ def test_unknown_algorithm_and_bad_config_are_errors(tmp_path):
     with pytest.raises(ValueError, match="unknown stable-baselines3 algorithm"):
         algorithm_class("NotAnAlgo")
     with pytest.raises(ValueError, match="total_timesteps"):
-        TrainConfig(total_timesteps=0)
+        PolicyTrainConfig(total_timesteps=0)
     with pytest.raises(ValueError, match="unknown key"):
-        TrainConfig.from_dict({"n_env": 2})
+        PolicyTrainConfig.from_dict({"n_env": 2})
     with pytest.raises(FileNotFoundError, match="resume"):
-        TrainConfig(resume=str(tmp_path / "missing.zip"))
+        PolicyTrainConfig(resume=str(tmp_path / "missing.zip"))
 
 
 def test_a_failed_run_removes_the_files_it_created(tmp_path):

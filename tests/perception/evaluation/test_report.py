@@ -7,7 +7,7 @@ import json
 import pytest
 
 from gpocc_env.core.classes import CLASS_NAMES
-from perception.evaluation import EvalConfig, evaluate
+from perception.evaluation import OccupancyEvalConfig, evaluate
 from perception.evaluation.methods import load_model
 from perception.evaluation.report import class_table, component_table, profile_table, sampling_pruning_table
 from perception.evaluation.run import pruning_ablation
@@ -37,7 +37,7 @@ def test_small_tables():
 
 
 def test_evaluate_writes_tables_and_json(eval_data, tiny_checkpoints, tmp_path):
-    config = EvalConfig(
+    config = OccupancyEvalConfig(
         data_dir=str(eval_data),
         out_dir=str(tmp_path),
         checkpoints=(("gpocc", tiny_checkpoints["gpocc"]), ("gpocc_pp", tiny_checkpoints["gpocc_pp"])),
@@ -77,7 +77,7 @@ def test_each_checkpoints_calibrated_rule_is_the_default_and_an_unpruned_one_is_
     eval_data, tiny_checkpoints, tmp_path
 ):
     def run(rule, out):
-        config = EvalConfig(
+        config = OccupancyEvalConfig(
             data_dir=str(eval_data),
             out_dir=str(tmp_path / out),
             checkpoints=(("gpocc", tiny_checkpoints["calibrated"]),),
@@ -110,7 +110,7 @@ def test_the_pruning_ablation_takes_the_other_setting(tiny_checkpoints):
 
 def test_eval_config_checks(tiny_checkpoints, tmp_path):
     with pytest.raises(ValueError, match="carving_of"):
-        EvalConfig(
+        OccupancyEvalConfig(
             data_dir=".",
             out_dir=".",
             checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
@@ -118,7 +118,7 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
             carving_of="gpocc_pp",
         )
     with pytest.raises(ValueError, match="embodied_occupancy_threshold"):
-        EvalConfig(
+        OccupancyEvalConfig(
             data_dir=".",
             out_dir=".",
             checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
@@ -126,7 +126,7 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
             embodied_occupancy_threshold=1.0,
         )
     with pytest.raises(ValueError, match="embodied_occupancy_threshold must be one of"):
-        EvalConfig(
+        OccupancyEvalConfig(
             data_dir=".",
             out_dir=".",
             checkpoints=(("gpocc", tiny_checkpoints["gpocc"]),),
@@ -134,9 +134,9 @@ def test_eval_config_checks(tiny_checkpoints, tmp_path):
             embodied_occupancy_threshold="calibrated",
         )
     with pytest.raises(ValueError, match="unknown roles"):
-        EvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
+        OccupancyEvalConfig(data_dir=".", out_dir=".", checkpoints=(("nope", tiny_checkpoints["gpocc"]),))
     with pytest.raises(FileNotFoundError, match="does not exist"):
-        EvalConfig(
+        OccupancyEvalConfig(
             data_dir=".",
             out_dir=".",
             checkpoints=(("gpocc_pp", str(tmp_path / "x.pt")),),

@@ -13,12 +13,12 @@ import torch.multiprocessing as mp
 from perception.checkpoints import load_checkpoint
 from perception.data import FrameDataset
 from perception.priors.sensor_depth import downsample_depth_to_range
-from perception.training import TrainConfig, Trainer, TrainStateError, train
+from perception.training import OccupancyTrainConfig, Trainer, TrainStateError, train
 from perception.training.loop import PriorStep, TrainingStep, _collate, mirror_frames
 from tests.perception.tiny_model import TINY_MODEL
 
 
-def _config(data, out, **changes) -> TrainConfig:
+def _config(data, out, **changes) -> OccupancyTrainConfig:
     base = dict(
         data_dir=str(data),
         out_dir=str(out),
@@ -33,11 +33,11 @@ def _config(data, out, **changes) -> TrainConfig:
         checkpoint_every=1000,
     )
     base.update(changes)
-    return TrainConfig(**base)
+    return OccupancyTrainConfig(**base)
 
 
 def _mean_loss(model, data) -> float:
-    step = TrainingStep(model, TrainConfig(data_dir=".", out_dir=".").loss)
+    step = TrainingStep(model, OccupancyTrainConfig(data_dir=".", out_dir=".").loss)
     ds = FrameDataset(data)
     with torch.no_grad():
         return float(
@@ -54,7 +54,7 @@ def test_a_few_steps_reduce_the_loss(tiny_train_data, tmp_path):
 
 
 def _prior_loss(model, data) -> float:
-    step = PriorStep(model, TrainConfig(data_dir=".", out_dir=".").loss)
+    step = PriorStep(model, OccupancyTrainConfig(data_dir=".", out_dir=".").loss)
     ds = FrameDataset(data)
     with torch.no_grad():
         return float(step(_collate([ds[i] for i in range(len(ds))], torch.device("cpu")))[0])
@@ -223,9 +223,9 @@ def test_config_checks(tiny_train_data, tmp_path):
     with pytest.raises(ValueError, match="unknown fields"):
         _config(tiny_train_data, tmp_path, model_overrides={"bogus": 1})
     with pytest.raises(ValueError, match="unknown keys"):
-        TrainConfig.from_dict({"data_dir": ".", "out_dir": ".", "nope": 1})
+        OccupancyTrainConfig.from_dict({"data_dir": ".", "out_dir": ".", "nope": 1})
     c = _config(tiny_train_data, tmp_path)
-    assert TrainConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
+    assert OccupancyTrainConfig.from_dict(c.to_dict()).to_dict() == c.to_dict()
 
 
 def test_cli_maps_the_prior_options_to_the_config():
@@ -249,7 +249,7 @@ def test_cli_flags_are_the_field_names_and_old_names_still_work(caplog):
     assert old == new and new.warmup_steps == 7 and new.num_threads == 2
     warned = [r.getMessage() for r in caplog.records if "deprecated" in r.getMessage()]
     assert len(warned) == 4 and any("--warmup is deprecated" in m and "--warmup-steps" in m for m in warned)
-    assert set(DEPRECATED_FLAGS.values()) <= {f.name for f in dataclasses.fields(TrainConfig)}
+    assert set(DEPRECATED_FLAGS.values()) <= {f.name for f in dataclasses.fields(OccupancyTrainConfig)}
 
 
 def test_cli_trains_and_writes_logs(tiny_train_data, tmp_path):
@@ -289,7 +289,7 @@ def _free_port() -> int:
 def _ddp_worker(rank: int, world: int, port: int, config_dict: dict, out: str) -> None:
     os.environ.update(MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), RANK=str(rank), WORLD_SIZE=str(world))
     os.environ["LOCAL_RANK"] = str(rank)
-    trainer = Trainer(TrainConfig.from_dict(config_dict))
+    trainer = Trainer(OccupancyTrainConfig.from_dict(config_dict))
     trainer.run()
     torch.save(trainer.model.state_dict(), os.path.join(out, f"rank{rank}.pt"))
     torch.distributed.destroy_process_group()
