@@ -43,15 +43,25 @@ def flag_name(field: str) -> str:
 
 @functools.cache
 def field_help(cls: type) -> dict[str, str]:
-    """Each field's entry of the ``Attributes:`` section of ``cls``'s docstring, joined on one line."""
-    doc = inspect.cleandoc(cls.__doc__ or "")
-    lines = doc.splitlines()
+    """Each field's entry in the ``Attributes:`` sections of ``cls``'s docstring and its bases'
+    (a subclass's entry wins), joined on one line, Sphinx roles and literals as plain text."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    out: dict[str, str] = {}
+    for klass in reversed(cls.__mro__):
+        if klass is object or "__doc__" not in vars(klass):
+            continue
+        out.update(_doc_attributes(klass.__doc__ or "", names))
+    return {k: re.sub(r"(?::\w+:`~?|``)([^`]*)`{1,2}", r"\1", v) for k, v in out.items()}
+
+
+def _doc_attributes(doc: str, names: set[str]) -> dict[str, str]:
+    """The ``name: text`` entries of the ``Attributes:`` section of a Google-style docstring."""
+    lines = inspect.cleandoc(doc).splitlines()
     out: dict[str, str] = {}
     try:
         start = next(i for i, line in enumerate(lines) if line.strip() == "Attributes:")
     except StopIteration:
         return out
-    names = {f.name for f in dataclasses.fields(cls)}
     entry = re.compile(r"^\s*(\w+)(?: \([^)]*\))?:\s*(.*)$")
     current: str | None = None
     for line in lines[start + 1 :]:
@@ -65,7 +75,7 @@ def field_help(cls: type) -> dict[str, str]:
             break
         elif current is not None:
             out[current] += " " + line.strip()
-    return {k: re.sub(r"(?::\w+:`~?|``)([^`]*)`{1,2}", r"\1", v) for k, v in out.items()}
+    return out
 
 
 def _field_default(field: dataclasses.Field) -> Any:

@@ -15,8 +15,8 @@ from typing import Any, Literal
 from gpocc_env.agent.config import AgentConfig, MotionConfig
 from gpocc_env.core.config import StrictConfig, is_int, is_number
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
-from gpocc_env.core.limits import MAX_IMAGE_SIDE
 from gpocc_env.mappers.raycast import RayCastConfig
+from gpocc_env.render.config import CameraConfig
 from gpocc_env.scenes.scene import SemanticScene
 
 TraceBackend = Literal["gl", "numpy"]
@@ -27,61 +27,6 @@ MAP_CHANNELS: tuple[str, ...] = ("occupied", "explored", "trajectory", "agent")
 CoverageKind = Literal["area", "volume"]
 Split = Literal["train", "val", "test"]
 ImageLayout = Literal["hwc", "chw"]
-
-
-@dataclass(frozen=True)
-class CameraConfig(StrictConfig):
-    """The camera rig on the agent: ``num_cameras`` synchronised pinhole cameras at the agent's camera height.
-
-    Attributes:
-        width: Image width, pixels (an int, at most :data:`~gpocc_env.core.limits.MAX_IMAGE_SIDE`).
-        height: Image height, pixels (likewise).
-        hfov_deg: Horizontal field of view, degrees (Habitat: 90).
-        znear: Near clipping plane, metres.
-        zfar: Far clipping plane, metres; farther surfaces read depth 0 (no hit).
-        num_cameras: Cameras in the rig (4: yaw offsets 0, 90, 180, 270 deg, an indoor rig; the paper's
-            multi-view setting is the nuScenes six-camera rig of ``GPOcc/Drive-v0``).
-        yaw_offsets_deg: Yaw of each camera relative to the agent's heading, degrees, counter-clockwise;
-            None spreads them evenly (0, 90, 180, 270 for four).
-    """
-
-    width: int = 128
-    height: int = 128
-    hfov_deg: float = 90.0
-    znear: float = 0.05
-    zfar: float = 10.0
-    num_cameras: int = 1
-    yaw_offsets_deg: tuple[float, ...] | None = None
-
-    def __post_init__(self) -> None:
-        for name in ("width", "height", "num_cameras"):
-            v = getattr(self, name)
-            if not (is_int(v) and v > 0):
-                raise ValueError(f"CameraConfig.{name} must be a positive int, got {v!r}")
-        for name in ("width", "height"):
-            v = getattr(self, name)
-            if v > MAX_IMAGE_SIDE:
-                raise ValueError(
-                    f"CameraConfig.{name}={v} exceeds the limit of {MAX_IMAGE_SIDE} pixels (GL framebuffers and "
-                    "per-frame buffers are sized from it; a typo, or a size meant for another field?)"
-                )
-        if not 0.0 < self.hfov_deg < 180.0:
-            raise ValueError(f"CameraConfig.hfov_deg must be in (0, 180), got {self.hfov_deg}")
-        if not 0.0 < self.znear < self.zfar:
-            raise ValueError(f"CameraConfig: need 0 < znear < zfar, got znear={self.znear}, zfar={self.zfar}")
-        if self.yaw_offsets_deg is not None:
-            offsets = tuple(float(o) for o in self.yaw_offsets_deg)
-            if len(offsets) != self.num_cameras:
-                raise ValueError(
-                    f"CameraConfig.yaw_offsets_deg has {len(offsets)} values for num_cameras={self.num_cameras}"
-                )
-            object.__setattr__(self, "yaw_offsets_deg", offsets)
-
-    @property
-    def yaw_offsets_rad(self) -> tuple[float, ...]:
-        if self.yaw_offsets_deg is None:
-            return tuple(2.0 * math.pi * i / self.num_cameras for i in range(self.num_cameras))
-        return tuple(math.radians(o) for o in self.yaw_offsets_deg)
 
 
 @dataclass(frozen=True)

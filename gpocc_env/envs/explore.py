@@ -309,7 +309,7 @@ class ExploreEnv(gym.Env):
 
     def _setup_scene(self, scene: SemanticScene) -> None:
         """Per-scene state: ground truth, navigation grid, renderer, coverage rasters."""
-        from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
+        from gpocc_env.render import SceneRenderer  # lazy: pyrender / OpenGL
 
         cfg = self.config
         # The navigation grid and the voxel ground truth are independent numpy work of seconds on a
@@ -323,13 +323,7 @@ class ExploreEnv(gym.Env):
         self._unbind_trace()
         if self._renderer is not None:
             self._renderer.close()
-        cam = cfg.camera
-        self._renderer = SceneRenderer(
-            scene,
-            RenderConfig(
-                width=cam.width, height=cam.height, hfov_deg=cam.hfov_deg, znear=cam.znear, zfar=cam.zfar
-            ),
-        )
+        self._renderer = SceneRenderer(scene, cfg.camera)  # the rig is the renderer's config
         attach = getattr(self.mapper, "attach_ground_truth", None)
         if callable(attach):  # the oracle may take classes from the voxel ground truth
             attach(self._gt.grid, self._gt.labels)
