@@ -1,7 +1,7 @@
 """Benchmark: the learned mapper over one long episode, scored at several occupancy thresholds.
 
-Walks a scene the way the main job does (``gpocc_env.cli.demo``'s forward-until-blocked walker, same
-seed), with the ``gpocc`` mapper and its checkpoint's calibrated settings. At the chosen steps it
+Walks a scene the way the main job does (the demo's forward-until-blocked walker,
+``gpocc_env.agent.walker.WalkerConfig.demo``, same seed), with the ``gpocc`` mapper and its checkpoint's calibrated settings. At the chosen steps it
 splats the memory once and scores every threshold (None = the paper's argmax) on the env's observed
 voxels, the set ``ExploreEnv.metrics`` scores. Printed per step: the memory's size, then IoU, mIoU,
 precision and recall per threshold. It measures whether the rule calibrated on 30-frame sequences
@@ -42,7 +42,7 @@ def main() -> None:
     import gymnasium as gym
 
     import gpocc_env  # noqa: F401  (registers the ids)
-    from gpocc_env.cli.demo import ForwardUntilBlocked
+    from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
     from gpocc_env.metrics.occupancy import OccupancyMetrics
     from perception.splatting.fields import labels_from_probabilities
 
@@ -61,7 +61,7 @@ def main() -> None:
     )
     base = env.unwrapped
     obs, _ = env.reset(seed=args.seed)
-    walker = ForwardUntilBlocked(np.random.default_rng(args.seed))
+    walker = ForwardUntilBlocked(WalkerConfig.demo(), np.random.default_rng(args.seed))
     collided = False
     print(
         "| step | memory Gaussians | "
@@ -70,7 +70,7 @@ def main() -> None:
     )
     print("|" + "---|" * (2 + len(taus)))
     for step in range(1, args.steps + 1):
-        obs, _, terminated, truncated, info = env.step(walker.act(collided, obs.get("depth")))
+        obs, _, terminated, truncated, info = env.step(int(walker.act(collided, obs.get("depth"))))
         collided = info["collided"]
         if step in score_at or step == args.steps:
             probs = torch.from_numpy(base.mapper.occupancy(None))

@@ -6,8 +6,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from agents.scripted.base import FORWARD, TURN_LEFT, TURN_RIGHT, Observation, ScriptedAgent
-from gpocc_env.core.config import StrictConfig, is_int
+from agents.scripted.base import Observation, ScriptedAgent
+from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
+from gpocc_env.core.config import StrictConfig
 
 
 @dataclass(frozen=True)
@@ -21,17 +22,16 @@ class ForwardTurnConfig(StrictConfig):
     max_turns: int = 6
 
     def __post_init__(self) -> None:
-        if not (is_int(self.min_turns) and is_int(self.max_turns)):
-            raise TypeError("ForwardTurnConfig: min_turns and max_turns must be ints")
-        if not 1 <= self.min_turns <= self.max_turns:
-            raise ValueError(
-                f"ForwardTurnConfig: need 1 <= min_turns <= max_turns, got {self.min_turns}, {self.max_turns}"
-            )
+        self.walker()  # the walker's checks
+
+    def walker(self) -> WalkerConfig:
+        return WalkerConfig.bump_and_turn(self.min_turns, self.max_turns)
 
 
 class ForwardTurnAgent(ScriptedAgent):
     """Moves forward; when ``info["collided"]`` says the last move was blocked, turns a random number
-    of steps (``min_turns .. max_turns``) in a random direction, then goes forward again.
+    of steps (``min_turns .. max_turns``) in a random direction, then goes forward again: the
+    project's one walker, :class:`gpocc_env.agent.walker.ForwardUntilBlocked`, on the env's info.
 
     Args:
         config: Turn counts.
@@ -43,19 +43,11 @@ class ForwardTurnAgent(ScriptedAgent):
     def __init__(self, config: ForwardTurnConfig | None = None, seed: int | None = None) -> None:
         super().__init__(seed)
         self.config = config or ForwardTurnConfig()
-        self._turns_left = 0
-        self._turn = TURN_LEFT
+        self._walker = ForwardUntilBlocked(self.config.walker(), self.rng)
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)
-        self._turns_left = 0
+        self._walker.reset(self.rng)
 
     def act(self, observation: Observation, info: Mapping[str, Any]) -> int:
-        if self._turns_left == 0 and bool(info.get("collided", False)):
-            c = self.config
-            self._turns_left = int(self.rng.integers(c.min_turns, c.max_turns + 1))
-            self._turn = TURN_LEFT if self.rng.random() < 0.5 else TURN_RIGHT
-        if self._turns_left > 0:
-            self._turns_left -= 1
-            return self._turn
-        return FORWARD
+        return int(self._walker.act(bool(info.get("collided", False))))

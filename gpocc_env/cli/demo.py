@@ -30,50 +30,12 @@ from pathlib import Path
 
 import numpy as np
 
+from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
 from gpocc_env.core.cli import add_debug_flag, run_cli
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
 
 PROG = "python -m gpocc_env.cli.demo"
-
-
-class ForwardUntilBlocked:
-    """Scripted walk: forward; when blocked, turn 2-5 steps towards the deeper half of the depth image.
-
-    Every ``wander_every`` steps it also turns a random 1-3 steps, so that it leaves rooms it would
-    otherwise circle in.
-    """
-
-    def __init__(
-        self,
-        rng: np.random.Generator,
-        forward: int = 0,
-        left: int = 1,
-        right: int = 2,
-        wander_every: int = 30,
-    ) -> None:
-        self.rng, self.forward, self.left, self.right = rng, forward, left, right
-        self.wander_every = wander_every
-        self.turns_left = 0
-        self.turn = left
-        self.steps = 0
-
-    def act(self, collided: bool, depth: np.ndarray | None = None) -> int:  # depth: [H, W, 1] metres
-        self.steps += 1
-        if self.turns_left == 0 and collided:
-            self.turns_left = int(self.rng.integers(2, 6))
-            if depth is not None:
-                w = depth.shape[1]
-                self.turn = self.left if depth[:, : w // 2].mean() > depth[:, w // 2 :].mean() else self.right
-            else:
-                self.turn = self.left if self.rng.random() < 0.5 else self.right
-        elif self.turns_left == 0 and self.steps % self.wander_every == 0:
-            self.turns_left = int(self.rng.integers(1, 4))
-            self.turn = self.left if self.rng.random() < 0.5 else self.right
-        if self.turns_left > 0:
-            self.turns_left -= 1
-            return self.turn
-        return self.forward
 
 
 def default_scene() -> str:
@@ -170,7 +132,7 @@ def run(args: argparse.Namespace) -> int:
     base = env.unwrapped
     t0 = time.perf_counter()
     obs, info = env.reset(seed=args.seed)
-    walker = ForwardUntilBlocked(np.random.default_rng(args.seed))
+    walker = ForwardUntilBlocked(WalkerConfig.demo(), np.random.default_rng(args.seed))
     frames = [env.render()] if args.gif_every else []
     history = {
         "step": [0],
@@ -181,7 +143,7 @@ def run(args: argparse.Namespace) -> int:
     collided = False
     bar = tqdm(range(1, args.steps + 1), desc=f"exploring {scene}", unit="step")
     for step in bar:
-        obs, _, terminated, truncated, info = env.step(walker.act(collided, obs.get("depth")))
+        obs, _, terminated, truncated, info = env.step(int(walker.act(collided, obs.get("depth"))))
         collided = info["collided"]
         history["step"].append(step)
         history["explored_ratio"].append(info["explored_ratio"])

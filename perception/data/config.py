@@ -13,8 +13,9 @@ from pathlib import Path
 from typing import Any, Literal
 
 from gpocc_env.core.config import StrictConfig
+from gpocc_env.render.config import RENDER_ZFAR_M, CameraConfig
 from gpocc_env.scenes import SPLITS
-from perception.data.randomize import DomainRandomization
+from perception.data.randomize import DomainRandomization, SequenceDraw
 
 # Splits a data set can be built from: the generator's, and the hand-built foreign scenes
 # (``gpocc_env.scenes.foreign``), which no generator seed makes.
@@ -130,6 +131,25 @@ class DatasetConfig(StrictConfig):
         d["pitch_deg_range"] = list(self.pitch_deg_range)
         d["randomize"] = None if self.randomize is None else self.randomize.to_dict()
         return d
+
+    def camera(self, draw: SequenceDraw | None = None) -> CameraConfig:
+        """The camera every frame of a sequence is rendered with: the env's rig class (one camera) with
+        the data sets' own values, ``image_size`` square pixels, ``hfov_deg`` and the renderer's far
+        plane :data:`~gpocc_env.render.config.RENDER_ZFAR_M` (20 m; the env's rig clips at 10 m, but
+        the shipped checkpoints were trained and evaluated on data rendered to 20 m); with a domain
+        randomisation ``draw``, its field of view and lights."""
+        size = self.image_size
+        if draw is None:
+            return CameraConfig(width=size, height=size, hfov_deg=self.hfov_deg, zfar=RENDER_ZFAR_M)
+        return CameraConfig(
+            width=size,
+            height=size,
+            hfov_deg=draw.hfov_deg,
+            zfar=RENDER_ZFAR_M,
+            ambient=draw.ambient,
+            key_light_dir=draw.light_dir,
+            key_light_strength=draw.light_strength,
+        )
 
     @property
     def out_path(self) -> Path:

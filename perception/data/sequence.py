@@ -14,7 +14,7 @@ import math
 import numpy as np
 
 from gpocc_env.core.grid import VoxelGridSpec, local_grid_for_pose
-from gpocc_env.render import RenderConfig, SceneRenderer
+from gpocc_env.render import SceneRenderer
 from gpocc_env.scenes import SemanticScene, scene_for_split
 from gpocc_env.scenes.randomize import randomize_scene
 from gpocc_env.voxels import frustum_mask, observed_mask, sample_local_grid, voxelize_scene
@@ -53,7 +53,6 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
     """
     scene_index = config.first_scene + sequence
     scene = _split_scene(config.split, scene_index)
-    render_config = RenderConfig(width=config.image_size, height=config.image_size, hfov_deg=config.hfov_deg)
     camera_height = config.camera_height
     draw = None
     if config.randomize is not None:
@@ -65,14 +64,7 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
         draw = draw_sequence(r_rng, config.randomize)
         scene = randomize_scene(scene, r_rng, config.randomize.scene)
         camera_height = draw.camera_height
-        render_config = RenderConfig(
-            width=config.image_size,
-            height=config.image_size,
-            hfov_deg=draw.hfov_deg,
-            ambient=draw.ambient,
-            key_light_dir=draw.light_dir,
-            key_light_strength=draw.light_strength,
-        )
+    camera = config.camera(draw)
     occ = voxelize_scene(scene)
     rng = _sequence_rng(config.seed, sequence)
     pitch = math.radians(float(rng.uniform(*config.pitch_deg_range)))
@@ -85,13 +77,13 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
         camera_height=camera_height,
     )
     poses = scripted_walk(scene, rng, walk)
-    intr = render_config.camera_intrinsics()
+    intr = camera.camera_intrinsics()
     t = len(poses)
     out: dict[str, list[np.ndarray]] = {
         k: [] for k in ("rgb", "depth", "labels", "local_grid_to_world", "local_labels")
     }
     out.update(frustum_bits=[], observed_bits=[])
-    with SceneRenderer(scene, render_config) as renderer:
+    with SceneRenderer(scene, camera) as renderer:
         for pose in poses:
             img = renderer.render(pose, modes=("rgb", "depth", "labels"))
             local = local_grid_for_pose(pose, scene.floor_z)

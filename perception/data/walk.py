@@ -1,9 +1,9 @@
-"""A scripted walk for data collection: forward until blocked, then turn (random direction).
+"""The data sets' walk: the camera poses of the project's one forward-until-blocked walker.
 
-Motion and collisions are the env's own (:func:`gpocc_env.agent.apply_motion` over the scene's
-:class:`~gpocc_env.agent.NavigationGrid`); this module only decides the actions. A few random turns
-on open floor keep the views varied, so the 30 frames of a sequence see the room from several
-headings (EmbodiedOcc-ScanNet's sequences sweep a room the same way).
+The walker is :class:`gpocc_env.agent.walker.ForwardUntilBlocked` with the data sets' settings
+(:meth:`~gpocc_env.agent.walker.WalkerConfig.data_set`); motion and collisions are the env's own
+(:func:`gpocc_env.agent.apply_motion` over the scene's :class:`~gpocc_env.agent.NavigationGrid`).
+This module only runs the walk and keeps every ``frames_between``-th pose.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from gpocc_env.agent import (
     command_from_discrete,
     navigation_grid,
 )
+from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
 from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes import SemanticScene
 
@@ -69,28 +70,19 @@ def scripted_walk(scene: SemanticScene, rng: np.random.Generator, config: WalkCo
     nav = navigation_grid(scene, agent)
     xy = nav.sample_free_xy(rng, config.start_clearance_m)
     pose = AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), config.pitch_rad)
-    turn = Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT
-    turning = 0
+    walker = ForwardUntilBlocked(WalkerConfig.data_set(config.random_turn_prob), rng)
     poses = []
     step = 0
+    blocked = False
     while len(poses) < config.num_frames:
         if step % config.frames_between == 0:
             poses.append(pose.camera_pose(scene.floor_z, config.camera_height))
         step += 1
-        if turning > 0:
-            action, turning = turn, turning - 1
-        elif rng.random() < config.random_turn_prob:
-            action = Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT
-        else:
-            action = Action.MOVE_FORWARD
+        action = walker.act(blocked)
         result = apply_motion(pose, command_from_discrete(action, motion), nav, motion)
-        if action == Action.MOVE_FORWARD and (result.collided or result.moved_m < 0.5 * motion.forward_m):
-            # Blocked: turn away for 2-5 steps (60-150 degrees), same direction as last time half the time.
-            turn = (
-                turn
-                if rng.random() < 0.5
-                else (Action.TURN_LEFT if rng.random() < 0.5 else Action.TURN_RIGHT)
-            )
-            turning = int(rng.integers(2, 6))
+        # Blocked: the forward move hit something or went less than half its length.
+        blocked = action == Action.MOVE_FORWARD and (
+            result.collided or result.moved_m < 0.5 * motion.forward_m
+        )
         pose = result.pose
     return np.stack(poses)

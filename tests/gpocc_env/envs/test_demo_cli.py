@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from gpocc_env.cli.demo import ForwardUntilBlocked, main, parse_args
+from gpocc_env.cli.demo import main, parse_args
 
 
 def test_demo_defaults_to_the_shipped_gpocc_checkpoint():
@@ -51,7 +51,9 @@ def test_demo_writes_outputs(tmp_path, capsys):
 def test_walker_turns_towards_open_space():
     import numpy as np
 
-    walker = ForwardUntilBlocked(np.random.default_rng(0), wander_every=1000)
+    from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
+
+    walker = ForwardUntilBlocked(WalkerConfig.demo(wander_every=1000), np.random.default_rng(0))
     depth = np.ones((8, 8, 1), dtype=np.float32)
     depth[:, 4:] = 5.0  # open space on the right
     assert walker.act(False, depth) == 0
