@@ -10,7 +10,6 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -20,6 +19,7 @@ import numpy as np
 
 import gpocc_env  # noqa: F401  (registers the env ids)
 from gpocc_env.core.config import StrictConfig, is_int, is_number
+from gpocc_env.scenes.cache import SceneCache
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
@@ -126,26 +126,17 @@ class ScenePoolSpec(StrictConfig):
         return list(range(self.first, self.first + self.count))
 
 
-_SCENES: OrderedDict[tuple[str, int], Any] = OrderedDict()
-_SCENE_CACHE_SIZE = 16
+_SCENES = SceneCache(size=16)  # the pools' scenes, kept for the whole process
 
 
 def split_scene(split: str, index: int) -> Any:
-    """Procedural scene ``index`` of ``split``, generated once per process (a small LRU).
+    """Procedural scene ``index`` of ``split``, generated once per process (the project's scene cache,
+    :class:`gpocc_env.scenes.cache.SceneCache`, keeping the last 16 alive).
 
     Returning the same object keeps the env's per-scene caches (keyed by the scene object) warm
     across envs of one process, e.g. the episodes of an evaluation and the tests.
     """
-    key = (split, int(index))
-    if key in _SCENES:
-        _SCENES.move_to_end(key)
-        return _SCENES[key]
-    from gpocc_env.scenes import scene_for_split
-
-    _SCENES[key] = scene_for_split(split, int(index))
-    while len(_SCENES) > _SCENE_CACHE_SIZE:
-        _SCENES.popitem(last=False)
-    return _SCENES[key]
+    return _SCENES.get(f"{split}:{int(index)}")
 
 
 class ScenePool(gym.Wrapper):

@@ -1,12 +1,12 @@
 """Where an episode's scene comes from: a fixed scene, a per-reset option, or a draw from a split.
 
-Scenes are built once and kept (a small LRU): drawing index 17 of the train split twice reuses the
-scene object, so its navigation grid, voxel ground truth and renderer geometry are not rebuilt.
+Scenes are built once and kept (a :class:`gpocc_env.scenes.cache.SceneCache`, the project's one scene
+cache): drawing index 17 of the train split twice reuses the scene object, so its navigation grid,
+voxel ground truth and renderer geometry are not rebuilt.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import weakref
 from collections import OrderedDict
@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.scenes.cache import SceneCache
 from gpocc_env.scenes.scene import SemanticScene
 
 logger = logging.getLogger(__name__)
@@ -72,7 +73,7 @@ class SceneSource:
         self.split = split
         self.pool = pool
         self.cache_size = max(cache_size, min(pool or 0, 16))
-        self._cache: OrderedDict[tuple[str, str], SemanticScene] = OrderedDict()
+        self._cache = SceneCache(self.cache_size)
 
     def get(
         self,
@@ -99,22 +100,14 @@ class SceneSource:
                 f"got {type(spec).__name__}"
             )
         options = self.options if options is None else options
-        key = (spec, json.dumps(dict(options or {}), sort_keys=True, default=str))
-        if key in self._cache:
-            self._cache.move_to_end(key)
-            return self._cache[key]
         from gpocc_env.scenes import SceneLoadError
 
         try:
-            scene = _resolve_scene(spec, options)
+            return self._cache.get(spec, options)
         except SceneLoadError:
             raise  # keeps its class and reason (missing, unreadable, unlabelled, implausible)
         except (FileNotFoundError, KeyError, ValueError) as err:
             raise ValueError(f"unknown scene {spec!r}: {err}") from err
-        self._cache[key] = scene
-        while len(self._cache) > self.cache_size:
-            self._cache.popitem(last=False)
-        return scene
 
     def _draw_index(self, rng: np.random.Generator) -> int:
         from gpocc_env.scenes import SPLITS
@@ -132,13 +125,6 @@ def check_scene_options(options: Mapping[str, Any] | None) -> dict[str, Any] | N
     from gpocc_env.scenes.loaders import SceneLoadOptions  # lazy: the loaders are heavy
 
     return SceneLoadOptions.from_dict(options).to_dict()
-
-
-def _resolve_scene(spec: str, options: Mapping[str, Any] | None = None) -> SemanticScene:
-    """``gpocc_env.scenes.resolve_scene`` (bundled name, file path or ``"split:index"``)."""
-    from gpocc_env.scenes import resolve_scene  # lazy: the generator and loaders are heavy
-
-    return resolve_scene(spec, options)
 
 
 # Keyed by id(scene); an entry holds only a weak reference to its scene and is dropped when the scene
