@@ -40,6 +40,7 @@ from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted
 from agents.sb3 import TRUST_PICKLE_HELP
 from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
+from gpocc_env.core.config_flags import add_config_flags
 
 RESULTS = Path(__file__).resolve().parent / "results"
 TRAIN_ARGS = "--total-timesteps 60000 --time-limit-s 3000 --n-envs 2 --output-dir runs/bench_ppo --seed 0 --eval-freq 10000 --checkpoint-freq 5000"
@@ -105,13 +106,14 @@ def main() -> None:
         default=Path("runs/bench_ppo/policy.pt"),
         help="the policy: policy.pt (weights only) or, with --trust-pickle, an SB3 model.zip",
     )
-    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
     p.add_argument("--train", action="store_true", help="train the PPO policy first (the command above)")
-    p.add_argument("--episodes", type=int, default=4)
-    p.add_argument("--scenes", type=int, default=4)
-    p.add_argument("--first-scene", type=int, default=100, help="first val index (EvalCallback watches 0, 1)")
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
+    add_config_flags(
+        p,
+        PolicyEvalConfig,
+        only=("trust_pickle", "episodes", "scenes", "first_scene", "steps", "seed"),
+        defaults={"episodes": 4, "scenes": 4, "first_scene": 100},
+        help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
+    )
     p.add_argument("--gpocc-checkpoint", type=Path, default=Path("assets/checkpoints/gpocc_pp.pt"))
     p.add_argument(
         "--gpocc-episodes",

@@ -7,21 +7,24 @@ indoor data set's (:mod:`perception.data.shards`: same zip layout, same determin
 ``config`` says ``"kind": "drive"``); the per-sequence arrays are :data:`DRIVE_SEQUENCE_KEYS`,
 ``C`` = 6 cameras in the rig's order (front, front-left, front-right, back, back-left, back-right).
 
-    python -m perception.data.drive --split train --num-scenes 4 --frames 20 --out /work/gpocc_data/drive_train
+    python -m perception.data.drive --split train --num-scenes 4 --frames 20 --out-dir /work/gpocc_data/drive_train
 """
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config import StrictConfig
+from gpocc_env.core.config_flags import add_config_flags, config_from_flags
 from perception.data.shards import (
     DATASET_FORMAT,
     DATASET_FORMAT_VERSION,
@@ -60,14 +63,14 @@ class DriveDatasetConfig(StrictConfig):
     sequences_per_shard: Sequences per shard file.
     """
 
-    split: str
+    split: Literal["train", "val", "test"]
     num_scenes: int
     out_dir: str
     first_scene: int = 0
     frames: int = 20
     width: int = 176
     height: int = 96
-    ego_grid: str = "small"
+    ego_grid: Literal["small", "surroundocc"] = "small"
     seed: int = 0
     sequences_per_shard: int = 2
 
@@ -156,22 +159,14 @@ def build_drive_dataset(config: DriveDatasetConfig) -> Path:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="python -m perception.data.drive", description=__doc__.split("\n")[0])
-    p.add_argument("--split", required=True, choices=["train", "val", "test"])
-    p.add_argument("--num-scenes", type=int, required=True)
-    p.add_argument("--out", required=True)
-    p.add_argument("--first-scene", type=int, default=0)
-    p.add_argument("--frames", type=int, default=20)
-    p.add_argument("--width", type=int, default=176)
-    p.add_argument("--height", type=int, default=96)
-    p.add_argument("--ego-grid", default="small", choices=["small", "surroundocc"])
-    p.add_argument("--seed", type=int, default=0)
+    add_config_flags(p, DriveDatasetConfig, aliases={"--out": "out_dir"})
     add_debug_flag(p)
     a = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
 
     def body() -> None:
-        config = DriveDatasetConfig(
-            a.split, a.num_scenes, a.out, a.first_scene, a.frames, a.width, a.height, a.ego_grid, a.seed
+        config = config_from_flags(
+            DriveDatasetConfig, a, [f.name for f in dataclasses.fields(DriveDatasetConfig)]
         )
         print(f"wrote {build_drive_dataset(config)}")
 

@@ -74,7 +74,7 @@ def read_sequence(path: Path, sequence: int, keys: tuple[str, ...] | None = None
     if not path.is_file():
         raise DatasetError(
             f"data set shard {path} is missing; rebuild it with "
-            f"`python -m perception.data.cli --out {path.parent} --resume ...` (same options as the build)"
+            f"`python -m perception.data.cli --out-dir {path.parent} --resume ...` (same options as the build)"
         )
     prefix = f"seq{sequence:06d}/"
     try:
@@ -91,7 +91,7 @@ def read_sequence(path: Path, sequence: int, keys: tuple[str, ...] | None = None
     except Exception as err:  # zip / npy errors: a truncated or overwritten file
         raise DatasetError(
             f"data set shard {path} is damaged ({type(err).__name__}: {err}); rebuild it with "
-            f"`python -m perception.data.cli --out {path.parent} --resume ...` (same options as the build)"
+            f"`python -m perception.data.cli --out-dir {path.parent} --resume ...` (same options as the build)"
         ) from err
     if keys is not None and set(keys) - set(out):
         raise DatasetError(

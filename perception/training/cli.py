@@ -15,7 +15,7 @@ Examples::
     torchrun --nproc_per_node 2 -m perception.training.cli --data-dir ... --out-dir ... --preset gpocc_pp
     # resume after an interruption: run the same command again (``--no-resume`` starts over)
     # on the paper's EmbodiedOcc-ScanNet (or Occ-ScanNet) folder, imported once into our format
-    python -m perception.training.cli --data /data/scene_occ --data-format embodiedocc --out-dir runs/eo --preset gpocc_pp
+    python -m perception.training.cli --data-dir /data/scene_occ --data-format embodiedocc --out-dir runs/eo --preset gpocc_pp
 """
 
 from __future__ import annotations
