@@ -229,6 +229,13 @@ def test_every_citation_exists(kind: str) -> None:
         ("ExploreEnv._no_such_thing", "member", False),
         ("NoSuchClass", "member", False),
         ("Frame.timestep", "member", True),
+        # moved or renamed: the config base, the train configs, the camera rig, the walker
+        ("gpocc_env.core.config.StrictConfig", "symbol", True),
+        ("perception.training.config.TrainConfig", "symbol", False),  # now OccupancyTrainConfig
+        ("agents.sb3.config.PolicyTrainConfig", "symbol", True),
+        ("gpocc_env.core.config.check_known_keys", "symbol", False),
+        ("gpocc_env.render.config:CameraConfig.yaw_offsets_rad", "symbol", True),
+        ("gpocc_env.agent.walker.ForwardUntilBlocked", "symbol", True),
     ],
 )
 def test_the_checks_tell_real_from_missing(span: str, kind: str, exists: bool) -> None:

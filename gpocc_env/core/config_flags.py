@@ -138,7 +138,8 @@ def _argument_kwargs(cls: type, field: dataclasses.Field, hint: Any) -> dict[str
     return _scalar_kwargs(inner, field.name, cls)
 
 
-def _warn_deprecated(prog: str, old: str, new: str) -> None:
+def warn_deprecated_flag(prog: str, old: str, new: str) -> None:
+    """Log that the flag ``old`` of the command ``prog`` is deprecated in favour of ``new``."""
     logger.warning(
         "%s: %s is deprecated and goes in the next release; use %s (the config field's name)", prog, old, new
     )
@@ -153,7 +154,7 @@ class _StoreField(argparse._StoreAction):
 
     def __call__(self, parser, namespace, values, option_string=None):
         if option_string in self.deprecated:
-            _warn_deprecated(parser.prog, option_string, self.option_strings[0])
+            warn_deprecated_flag(parser.prog, option_string, self.option_strings[0])
         super().__call__(parser, namespace, values, option_string)
 
 
@@ -165,7 +166,7 @@ class _DeprecatedSwitch(argparse.Action):
         super().__init__(option_strings, dest, nargs=0, const=const, **kwargs)
 
     def __call__(self, parser, namespace, values, option_string=None):
-        _warn_deprecated(parser.prog, str(option_string), self.new_flag)
+        warn_deprecated_flag(parser.prog, str(option_string), self.new_flag)
         setattr(namespace, self.dest, self.const)
 
 

@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 from gpocc_env.core.cli import add_debug_flag, run_cli
-from gpocc_env.core.config_flags import add_config_flags, config_from_flags
+from gpocc_env.core.config_flags import add_config_flags, config_from_flags, warn_deprecated_flag
 from perception.data.paper import add_data_format_flags, resolve_data_dir
 from perception.evaluation.methods import DepthBackprojectionMethod, OracleMethod
 from perception.evaluation.report import merge_results, write_report
@@ -59,6 +59,15 @@ DEPRECATED_FLAGS: dict[str, str | tuple[str, bool]] = {
 }
 
 
+class _AppendCheckpoint(argparse._AppendAction):
+    """``--checkpoints ROLE=PATH`` (repeated); its old name ``--checkpoint`` logs a deprecation warning."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        if option_string == "--checkpoint":
+            warn_deprecated_flag(parser.prog, option_string, "--checkpoints")
+        super().__call__(parser, namespace, values, option_string)
+
+
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(
         prog="python -m perception.evaluation.cli", description=__doc__.split("\n")[0]
@@ -67,8 +76,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     add_data_format_flags(p, phase="val")
     p.add_argument(
         "--checkpoints",
-        "--checkpoint",
-        action="append",
+        "--checkpoint",  # its old name: deprecated, one release
+        action=_AppendCheckpoint,
         required=True,
         metavar="ROLE=PATH",
         help=f"a model to evaluate; ROLE is one of {sorted(ROLE_NAMES)} (repeat the option)",
