@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gpocc_env.core.config import StrictConfig, is_int
+from gpocc_env.render.config import RenderConfig
 from gpocc_env.scenes.procedural.splits import SPLITS
 from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.ground_truth import SMALL_SHAPE, SURROUNDOCC_SHAPE, EgoGridConfig
@@ -27,22 +28,25 @@ EGO_GRID_PRESETS: dict[str, tuple[int, int, int]] = {"small": SMALL_SHAPE, "surr
 
 
 @dataclass(frozen=True)
-class SurroundCameraConfig(StrictConfig):
-    """Attributes:
-    width: Image width of every camera, pixels.
-    height: Image height, pixels.
-    zfar: Far plane, metres (the 200 x 200 grid's corner is 71 m away).
+class SurroundCameraConfig(RenderConfig):
+    """Every camera of the six-camera rig: a :class:`~gpocc_env.render.config.RenderConfig` (the
+    project's one camera config) with the street scenes' defaults; each camera's field of view comes
+    from the rig (:data:`gpocc_env.envs.drive.rig.NUSCENES_RIG`) and replaces ``hfov_deg``.
+
+    Attributes:
+        width: Image width of every camera, pixels.
+        height: Image height, pixels.
+        zfar: Far plane, metres (the 200 x 200 grid's corner is 71 m away).
+        cull_tile_m: Frustum-culling cell, metres (8 m: the indoor 2 m costs more to test on streets).
     """
 
     width: int = 176
     height: int = 96
     zfar: float = 80.0
+    cull_tile_m: float | None = 8.0
 
     def __post_init__(self) -> None:
-        if not (is_int(self.width) and is_int(self.height) and self.width > 0 and self.height > 0):
-            raise ValueError(
-                f"SurroundCameraConfig: width and height must be positive ints, got {self.width}x{self.height}"
-            )
+        super().__post_init__()
         if not self.zfar > 1.0:
             raise ValueError(f"SurroundCameraConfig.zfar must be > 1 m, got {self.zfar}")
 

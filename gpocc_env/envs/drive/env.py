@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, ClassVar
 
@@ -21,7 +22,6 @@ from gpocc_env.envs.drive.views import bev_from_labels, composite
 from gpocc_env.mappers.protocol import Frame, Mapper, occupancy_labels
 from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
 from gpocc_env.metrics.occupancy import OccupancyMetrics
-from gpocc_env.render.config import RenderConfig
 from gpocc_env.render.renderer import SceneRenderer
 from gpocc_env.scenes.streets.actors import TrafficState
 from gpocc_env.scenes.streets.network import Polyline, wrap_angle
@@ -31,7 +31,6 @@ ROUTE_START_M = 6.0  # the ego starts at least this far along its route (past th
 ROUTE_START_SPREAD_M = 24.0  # ... and up to this much farther (uniform), along the first road segment
 ROUTE_END_MARGIN_M = 3.0  # the route is complete this close to its end
 _LANE_FOLLOW_ACCEL = (0.0, 1.0, -1.0)  # discrete actions: keep speed, accelerate, brake (x max accel / brake)
-_CULL_TILE_M = 8.0  # frustum-culling cell of the street scenes (2 m, the indoor default, costs more to test)
 
 
 class DriveEnv(gym.Env):
@@ -390,10 +389,7 @@ class DriveEnv(gym.Env):
     def _renderer(self, hfov: float) -> SceneRenderer:
         if hfov not in self._renderers:
             assert self._loaded is not None
-            cam = self.config.camera
-            render = RenderConfig(
-                width=cam.width, height=cam.height, hfov_deg=hfov, zfar=cam.zfar, cull_tile_m=_CULL_TILE_M
-            )
+            render = dataclasses.replace(self.config.camera, hfov_deg=hfov)  # the rig camera's field of view
             self._renderers[hfov] = SceneRenderer(self._loaded.streets.scene, render)
         return self._renderers[hfov]
 
