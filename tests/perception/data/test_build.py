@@ -152,3 +152,23 @@ def test_config_from_dict_rejects_unknown_keys(tmp_path):
         DatasetConfig.from_dict({"split": "train", "num_scenes": 1, "out_dir": str(tmp_path), "bogus": 1})
     c = tiny_config(tmp_path)
     assert DatasetConfig.from_dict(c.to_dict()) == c
+
+
+def test_the_data_sets_render_with_the_env_rig_class_at_their_own_far_plane():
+    from gpocc_env.render.config import RENDER_ZFAR_M, CameraConfig
+
+    config = DatasetConfig(split="val", num_scenes=1, out_dir="x", image_size=32, hfov_deg=70.0)
+    camera = config.camera()
+    # 20 m, not the env's 10 m: the shipped checkpoints were trained on data rendered to 20 m
+    assert isinstance(camera, CameraConfig) and (camera.zfar, camera.width, camera.hfov_deg) == (
+        RENDER_ZFAR_M,
+        32,
+        70.0,
+    )
+    assert camera.to_dict() == {
+        **CameraConfig().to_dict(),
+        "width": 32,
+        "height": 32,
+        "hfov_deg": 70.0,
+        "zfar": 20.0,
+    }
