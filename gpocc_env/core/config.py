@@ -22,7 +22,7 @@ import difflib
 import sys
 import typing
 from collections.abc import Mapping
-from typing import Any, TypeVar
+from typing import Any, ClassVar, TypeVar
 
 T = TypeVar("T", bound="StrictConfig")
 
@@ -43,6 +43,10 @@ class StrictConfig:
     A subclass is declared ``@dataclass(frozen=True)`` and documents its fields in an
     ``Attributes:`` section of its docstring (the help text of its generated CLI flags).
     """
+
+    # What @dataclass gives every subclass: declared so that type checkers accept the dataclasses
+    # functions on configs (``fields``, ``asdict``, ``replace``) without a cast.
+    __dataclass_fields__: ClassVar[dict[str, dataclasses.Field[Any]]]
 
     @classmethod
     def from_dict(cls: type[T], data: Mapping[str, Any] | T | None) -> T:
@@ -76,7 +80,7 @@ class StrictConfig:
             data: The mapping to check.
             what: What is being built, for the message (``"from_dict"``, ``"mapper_kwargs"``, ...).
         """
-        known = sorted(f.name for f in dataclasses.fields(cls) if f.init)  # type: ignore[arg-type]
+        known = sorted(f.name for f in dataclasses.fields(cls) if f.init)
         unknown = sorted(set(data) - set(known))
         if not unknown:
             return
@@ -90,11 +94,11 @@ class StrictConfig:
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain dict (nested configs as dicts)."""
-        return dataclasses.asdict(self)  # type: ignore[call-overload]
+        return dataclasses.asdict(self)
 
     def replace(self: T, **changes: Any) -> T:
         """A copy with ``changes`` applied (checked again by ``__post_init__``)."""
-        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+        return dataclasses.replace(self, **changes)
 
 
 def field_types(cls: type) -> dict[str, Any]:

@@ -201,7 +201,7 @@ def add_config_flags(
     defaults = dict(defaults or {})
     hints = field_types(cls)
     docs = field_help(cls)
-    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}  # type: ignore[arg-type]
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
     names = list(only) if only is not None else [n for n in fields if n not in exclude]
     targets = {old: (t, None) if isinstance(t, str) else (t[0], t[1]) for old, t in (aliases or {}).items()}
     unknown = [n for n in (*names, *defaults, *(t for t, _ in targets.values())) if n not in fields]
