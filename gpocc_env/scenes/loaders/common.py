@@ -12,6 +12,7 @@ import trimesh
 from scipy.spatial import ConvexHull, QhullError
 
 from gpocc_env.core.classes import ClassId
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.scenes.errors import SceneLoadError
 from gpocc_env.scenes.scene import ScenePart
 
@@ -25,7 +26,7 @@ _MIN_FLOOR_AREA = 0.25  # m^2: smaller floor pieces (specks in scans) do not mak
 
 
 @dataclass(frozen=True)
-class AxisOptions:
+class AxisOptions(StrictConfig):
     """How a file's coordinates become the world frame (z up, metres).
 
     Attributes:
