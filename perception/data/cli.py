@@ -1,4 +1,4 @@
-"""``python -m perception.data.cli``: build a data set of posed frames and ground truth from the env.
+"""``python -m perception.data.cli``: build a data set of posed frames and ground truth with the env's walker and renderer.
 
 Example::
 
