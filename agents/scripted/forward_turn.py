@@ -8,7 +8,7 @@ from typing import Any
 
 from agents.scripted.base import Observation, ScriptedAgent
 from gpocc_env.agent.walker import ForwardUntilBlocked, WalkerConfig
-from gpocc_env.core.config import StrictConfig
+from gpocc_env.core.config import StrictConfig, is_int
 
 
 @dataclass(frozen=True)
@@ -22,7 +22,12 @@ class ForwardTurnConfig(StrictConfig):
     max_turns: int = 6
 
     def __post_init__(self) -> None:
-        self.walker()  # the walker's checks
+        if not (is_int(self.min_turns) and is_int(self.max_turns)):
+            raise TypeError("ForwardTurnConfig: min_turns and max_turns must be ints")
+        if not 1 <= self.min_turns <= self.max_turns:
+            raise ValueError(
+                f"ForwardTurnConfig: need 1 <= min_turns <= max_turns, got {self.min_turns}, {self.max_turns}"
+            )
 
     def walker(self) -> WalkerConfig:
         return WalkerConfig.bump_and_turn(self.min_turns, self.max_turns)
