@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gpocc_env.core.config import check_known_keys, is_int
+from gpocc_env.core.config import StrictConfig, is_int
+from gpocc_env.render.config import RenderConfig
 from gpocc_env.scenes.procedural.splits import SPLITS
 from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.ground_truth import SMALL_SHAPE, SURROUNDOCC_SHAPE, EgoGridConfig
@@ -28,28 +28,31 @@ EGO_GRID_PRESETS: dict[str, tuple[int, int, int]] = {"small": SMALL_SHAPE, "surr
 
 
 @dataclass(frozen=True)
-class SurroundCameraConfig:
-    """Attributes:
-    width: Image width of every camera, pixels.
-    height: Image height, pixels.
-    zfar: Far plane, metres (the 200 x 200 grid's corner is 71 m away).
+class SurroundCameraConfig(RenderConfig):
+    """Every camera of the six-camera rig: a :class:`~gpocc_env.render.config.RenderConfig` (the
+    project's one camera config) with the street scenes' defaults; each camera's field of view comes
+    from the rig (:data:`gpocc_env.envs.drive.rig.NUSCENES_RIG`) and replaces ``hfov_deg``.
+
+    Attributes:
+        width: Image width of every camera, pixels.
+        height: Image height, pixels.
+        zfar: Far plane, metres (the 200 x 200 grid's corner is 71 m away).
+        cull_tile_m: Frustum-culling cell, metres (8 m: the indoor 2 m costs more to test on streets).
     """
 
     width: int = 176
     height: int = 96
     zfar: float = 80.0
+    cull_tile_m: float | None = 8.0
 
     def __post_init__(self) -> None:
-        if not (is_int(self.width) and is_int(self.height) and self.width > 0 and self.height > 0):
-            raise ValueError(
-                f"SurroundCameraConfig: width and height must be positive ints, got {self.width}x{self.height}"
-            )
+        super().__post_init__()
         if not self.zfar > 1.0:
             raise ValueError(f"SurroundCameraConfig.zfar must be > 1 m, got {self.zfar}")
 
 
 @dataclass(frozen=True)
-class VehicleConfig:
+class VehicleConfig(StrictConfig):
     """Attributes:
     mode: ``"continuous"`` (steering, throttle) or ``"lane_follow"`` (discrete speed commands, steering by
         a pure-pursuit follower of the route's lane).
@@ -102,7 +105,7 @@ class VehicleConfig:
 
 
 @dataclass(frozen=True)
-class DriveRewardConfig:
+class DriveRewardConfig(StrictConfig):
     """Weights of the reward terms (each reported in ``info["reward_terms"]``).
 
     Attributes:
@@ -119,7 +122,7 @@ class DriveRewardConfig:
 
 
 @dataclass(frozen=True)
-class DriveConfig:
+class DriveConfig(StrictConfig):
     """Everything ``GPOcc/Drive-v0`` is built from.
 
     Attributes:
@@ -198,8 +201,7 @@ class DriveConfig:
                 )
             grid = EgoGridConfig(shape=EGO_GRID_PRESETS[grid])
         elif isinstance(grid, dict):
-            check_known_keys(EgoGridConfig, grid)
-            grid = EgoGridConfig(**{k: tuple(v) if isinstance(v, list) else v for k, v in grid.items()})
+            grid = EgoGridConfig.from_dict(grid)
         elif not isinstance(grid, EgoGridConfig):
             raise ValueError(
                 f"DriveConfig.ego_grid must be a preset name, a dict or an EgoGridConfig, got {grid!r}"
@@ -207,24 +209,3 @@ class DriveConfig:
         object.__setattr__(self, "ego_grid", grid)
         if not (is_int(self.route_points) and self.route_points >= 1) or not self.route_spacing > 0:
             raise ValueError("DriveConfig: route_points must be an int >= 1 and route_spacing positive")
-
-    @classmethod
-    def from_kwargs(cls, kwargs: dict[str, Any]) -> DriveConfig:
-        """From ``gymnasium.make`` kwargs: sub-configs may be dicts; unknown keys are errors."""
-        check_known_keys(cls, kwargs)
-        subs = {
-            "streets": StreetConfig,
-            "camera": SurroundCameraConfig,
-            "vehicle": VehicleConfig,
-            "reward": DriveRewardConfig,
-        }
-        out = dict(kwargs)
-        for name, sub in subs.items():
-            value = out.get(name)
-            if isinstance(value, dict):
-                check_known_keys(sub, value)
-                out[name] = sub(**{k: tuple(v) if isinstance(v, list) else v for k, v in value.items()})
-        return cls(**out)
-
-    def replace(self, **changes: Any) -> DriveConfig:
-        return dataclasses.replace(self, **changes)
