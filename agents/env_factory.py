@@ -25,7 +25,7 @@ RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
 MapperChoice = Literal["oracle", "gpocc"]
 Split = Literal["train", "val", "test"]
-DEFAULT_GPOCC_CHECKPOINT = "assets/checkpoints/gpocc_pp.pt"
+DEFAULT_GPOCC_CHECKPOINT = "assets/checkpoints/gpocc_pp_rgbd.pt"
 
 
 @dataclass(frozen=True)

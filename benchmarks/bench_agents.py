@@ -114,7 +114,7 @@ def main() -> None:
         defaults={"episodes": 4, "scenes": 4, "first_scene": 100},
         help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
     )
-    p.add_argument("--gpocc-checkpoint", type=Path, default=Path("assets/checkpoints/gpocc_pp.pt"))
+    p.add_argument("--gpocc-checkpoint", type=Path, default=Path("assets/checkpoints/gpocc_pp_rgbd.pt"))
     p.add_argument(
         "--gpocc-episodes",
         type=int,

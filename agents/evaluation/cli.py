@@ -3,7 +3,7 @@
 Examples:
     python -m agents.evaluation.cli --agents random forward_turn frontier --episodes 3 --steps 500
     python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/policy.pt --mapper gpocc \\
-        --mapper-checkpoint assets/checkpoints/gpocc_pp.pt --video-episodes 1 --output-dir outputs/eval_gpocc
+        --mapper-checkpoint assets/checkpoints/gpocc_pp_rgbd.pt --video-episodes 1 --output-dir outputs/eval_gpocc
 
 Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
 per agent), ``results.json`` and, with ``--video-episodes N``, GIFs of the first N episodes of each agent.

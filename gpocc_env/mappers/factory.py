@@ -41,7 +41,7 @@ def make_mapper(spec: MapperName | Mapper | None, **kwargs: Any) -> Mapper | Non
     Args:
         spec: ``"oracle"`` (:class:`OracleMapper`, kwargs go to it), ``"gpocc"`` (the learned GPOcc++
             mapper of the perception package; kwargs: ``checkpoint`` path (default: the bundled
-            ``assets/checkpoints/gpocc_pp.pt``), then whatever its
+            ``assets/checkpoints/gpocc_pp_rgbd.pt``, GPOcc++ on the rendered depth), then whatever its
             ``from_checkpoint`` accepts; the checkpoint's calibrated settings, such as its occupancy
             threshold, are the defaults; the arguments are checked here, the checkpoint is read at
             first use, in the process that uses it: :class:`~gpocc_env.mappers.lazy_gpocc.LazyGPOccMapper`),
@@ -86,10 +86,10 @@ def _make_oracle(**kwargs: Any) -> Mapper:
 
 
 def _make_gpocc(checkpoint: str | None = None, **kwargs: Any) -> Mapper:
-    if checkpoint is None:  # the GPOcc++ checkpoint shipped in assets/ (README, "Measured figures")
+    if checkpoint is None:  # GPOcc++ on the rendered depth, shipped in assets/ (README, "Measured figures")
         from assets import asset_path
 
-        checkpoint = str(asset_path("checkpoints", "gpocc_pp.pt"))
+        checkpoint = str(asset_path("checkpoints", "gpocc_pp_rgbd.pt"))
     try:
         import perception.mapping.gpocc_mapper  # noqa: F401  (lazy_gpocc, once imported, would hide a failure)
         from gpocc_env.mappers.lazy_gpocc import LazyGPOccMapper

@@ -115,6 +115,9 @@ class GPOccMapperConfig(StrictConfig):
         docstring).
     free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
     carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
+    stream_window: Steps of the model's temporal fusion a step attends, itself included (the key /
+        value cache keeps ``stream_window - 1``, sec:ccmif), or None for the model's
+        ``cache_window`` (8 for the shipped models). The global attention's cost grows with it.
     splat_radius_sigmas: The cut-off ``m`` (sigmas) of the mapper's splat - running field, culling
         and the region queries - or None for the model's own (``SplatConfig.radius_sigmas``, 3 as
         in GaussianFormer-2). A smaller ``m`` keeps ``(m / 3)^3`` of the pairs; the pairs it drops
@@ -134,6 +137,7 @@ class GPOccMapperConfig(StrictConfig):
     cull_outside_grid: bool = True
     free_space_carving: bool = False
     carving_margin: float = 0.24
+    stream_window: int | None = None
     splat_radius_sigmas: float | None = None
     occupancy_threshold: float | None = None
 
@@ -156,6 +160,9 @@ class GPOccMapperConfig(StrictConfig):
         if not self.carving_margin >= 0:
             raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
         check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
+        w = self.stream_window
+        if w is not None and (isinstance(w, bool) or not isinstance(w, int) or w < 1):
+            raise ValueError(f"GPOccMapperConfig.stream_window must be None or an int >= 1, got {w!r}")
         m = self.splat_radius_sigmas
         if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not 1.0 <= m <= 5.0):
             raise ValueError(
@@ -255,7 +262,9 @@ class GPOccMapper:
         sensor = self.model.config.prior == "sensor_depth"
         splat = self.splat
         with torch.inference_mode():
-            out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
+            out = self.model.stream_step(
+                images, intrinsics, poses, depth if sensor else None, window=self.config.stream_window
+            )
         self.invalidate()
         for v, frame in enumerate(frames):
             cam_to_world = np.asarray(frame.cam_to_world, dtype=np.float64)

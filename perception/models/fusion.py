@@ -222,8 +222,13 @@ class RayConditionedFusion(nn.Module):
         intrinsics: Tensor,  # [B, V, 3, 3]
         cam_to_world: Tensor,  # [B, V, 4, 4]
         cache: FusionCache,
+        window: int | None = None,
     ) -> Tensor:  # -> [B, V, C, h, w]
-        """One step: the new frames attend to each other and (temporal mode) to the cached steps."""
+        """One step: the new frames attend to each other and (temporal mode) to the cached steps.
+
+        ``window`` (default: the module's) bounds the steps attended, this one included; the cache
+        keeps the last ``window - 1``.
+        """
         if self.mode == "multiview":
             return self.forward(feats, intrinsics, cam_to_world)
         b, v = feats.shape[:2]
@@ -235,7 +240,9 @@ class RayConditionedFusion(nn.Module):
         tokens, pos, cam, hw = self._tokens(feats, intrinsics, cam_to_world)
         n = tokens.shape[2]
         x = tokens
-        keep = self.window - 1
+        if window is not None and int(window) < 1:
+            raise ValueError(f"RayConditionedFusion.stream: window must be >= 1, got {window}")
+        keep = (self.window if window is None else int(window)) - 1
         for i, blk in enumerate(self.global_blocks):
             x = self._local(x, pos, i)
             x, k, val = blk(x.reshape(b, v * n, -1), cam.reshape(b, v * n, -1), None, cache.past(i))

@@ -127,11 +127,16 @@ class GPOccModel(nn.Module):
         cam_to_world: Tensor,  # [B, V, 4, 4]
         depth: Tensor | None = None,  # [B, V, H, W]
         local_grids: Sequence[Sequence[VoxelGridSpec]] | None = None,  # [B][V]
+        window: int | None = None,
     ) -> GPOccOutput:
         """One step of a stream: temporal fusion attends to the cached steps, then caches this one.
 
         Streaming steps one at a time gives the output of :meth:`forward` on the whole sequence
         (with ``step_ids`` = the step of each frame), up to float rounding.
+
+        Args:
+            window: Steps this one may attend, itself included (the cache keeps ``window - 1``);
+                None: the config's ``cache_window``. A stream should keep one window throughout.
         """
         self._check_inputs(images, intrinsics, cam_to_world, depth, local_grids)
         prior = self._run_prior(images, intrinsics, depth)
@@ -139,7 +144,7 @@ class GPOccModel(nn.Module):
         if self.fusion is not None:
             if self._cache is None:
                 self._cache = self.fusion.new_cache()
-            fused = self.fusion.stream(prior[0], intrinsics, cam_to_world, self._cache)
+            fused = self.fusion.stream(prior[0], intrinsics, cam_to_world, self._cache, window)
         return self._decode(prior, fused, intrinsics, cam_to_world, local_grids)
 
     @property

@@ -119,6 +119,30 @@ def test_streaming_equals_whole_sequence_for_gpocc_pp(tiny_batch):
     assert model.cached_steps == 0
 
 
+def test_a_stream_window_is_the_model_built_with_that_cache_window(tiny_batch):
+    """``stream_step(window=w)`` on a model of window 8 gives the model of ``cache_window=w`` (same weights)."""
+    wide, narrow = _model("gpocc_pp", cache_window=8).eval(), _model("gpocc_pp", cache_window=2).eval()
+    images, K, c2w, _ = tiny_batch(b=1, t=4)
+
+    def stream(model: GPOccModel, window: int | None) -> list[torch.Tensor]:  # the means of every step
+        model.reset_stream()
+        with torch.no_grad():
+            steps = [
+                model.stream_step(images[:, i : i + 1], K[:, i : i + 1], c2w[:, i : i + 1], window=window)
+                for i in range(4)
+            ]
+        return [s.gaussians_world[0][0].means for s in steps]
+
+    windowed = stream(wide, 2)
+    assert wide.cached_steps == 1
+    for a, b in zip(windowed, stream(narrow, None), strict=True):
+        torch.testing.assert_close(a, b)
+    full = stream(wide, None)
+    assert not torch.allclose(windowed[3], full[3])  # a window of 8 sees more than a window of 2
+    with pytest.raises(ValueError, match="window"):
+        wide.stream_step(images[:, :1], K[:, :1], c2w[:, :1], window=0)
+
+
 def test_determinism_same_seed_same_output(tiny_batch):
     inputs = tiny_batch(b=1, t=2)[:3]
     with torch.no_grad():
