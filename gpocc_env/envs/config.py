@@ -16,8 +16,8 @@ from gpocc_env.agent.config import AgentConfig, MotionConfig, StrictConfig
 from gpocc_env.core.config import is_int, is_number
 from gpocc_env.core.grid import LOCAL_GRID_SHAPE, VOXEL_SIZE
 from gpocc_env.core.limits import MAX_IMAGE_SIDE
-from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes.scene import SemanticScene
+from gpocc_env.voxels.trace import RayCastConfig
 
 TraceBackend = Literal["gl", "numpy"]
 ObservationKey = Literal["rgb", "depth", "pose", "map", "occupancy", "coverage"]
@@ -206,11 +206,16 @@ class ExploreConfig(StrictConfig):
         info_metrics: Add the mapper's scene-level ``iou`` / ``miou`` (on the observed voxels) to ``info`` every step.
         voxel_size: Voxel of the scene grid, metres.
         coverage_cell_m: Cell of the explored-area raster, metres (Active Neural SLAM: 0.05).
-        raycast: How the coverage tracker traces each depth frame.
+        raycast: How the env's frame trace traces each depth frame (coverage; the oracle mapper when
+            its own ray-cast config is the same).
         trace_backend: Where frames are traced for coverage and the oracle mapper: ``"gl"`` (a compute
-            shader on the frame just drawn, :mod:`gpocc_env.render.voxel_trace`; needs the direct render
+            shader on the frame just drawn, :mod:`gpocc_env.voxels.trace.gl`; needs the direct render
             path and GL 4.3, else it falls back to numpy with a warning) or ``"numpy"`` (the reference,
-            :mod:`gpocc_env.mappers.raycast`). Both give the same map up to float rounding at voxel faces.
+            :mod:`gpocc_env.voxels.trace.reference`). Both give the same map up to float rounding at voxel faces.
+        task: What the episode rewards and when it ends: a name of :data:`gpocc_env.envs.tasks.TASKS`
+            (``"explore"``, the default: the weighted ``reward`` terms, ``coverage_target``;
+            ``"coverage_target"``: a sparse success reward) or a :class:`~gpocc_env.envs.tasks.Task`.
+        task_kwargs: Keyword arguments of the named task's class.
         start_clearance_m: Random start poses keep at least this much extra distance from obstacles, metres.
     """
 
@@ -232,6 +237,8 @@ class ExploreConfig(StrictConfig):
     raycast: RayCastConfig = field(default_factory=RayCastConfig)
     trace_backend: TraceBackend = "gl"
     start_clearance_m: float = 0.1
+    task: Any = "explore"
+    task_kwargs: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if self.split not in ("train", "val", "test"):
@@ -264,6 +271,10 @@ class ExploreConfig(StrictConfig):
             raise ValueError(f"ExploreConfig.start_clearance_m must be >= 0, got {self.start_clearance_m}")
         if isinstance(self.raycast, Mapping):
             object.__setattr__(self, "raycast", RayCastConfig(**self.raycast))
+        if self.task_kwargs is not None and not isinstance(self.task_kwargs, Mapping):
+            raise TypeError(
+                f"ExploreConfig.task_kwargs must be a mapping or None, got {type(self.task_kwargs)}"
+            )
         if self.mapper_kwargs is not None and not isinstance(self.mapper_kwargs, Mapping):
             raise TypeError(
                 f"ExploreConfig.mapper_kwargs must be a mapping or None, got {type(self.mapper_kwargs)}"

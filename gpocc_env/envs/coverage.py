@@ -4,32 +4,24 @@
   explored once a surface point seen by any camera, between ``floor - 0.1 m`` and the agent's height,
   projects into it (the floor itself, or an obstacle seen as occupied: ANS's explored map is the
   top-down projection of the observed point cloud). The ratio divides by the floor polygons' area.
-- Observed volume: voxels of the scene grid that a ray hit or passed through (:mod:`..mappers.raycast`),
-  times the voxel volume.
+- Observed volume: voxels of the scene grid that a ray hit or passed through, times the voxel volume.
 
-Both only grow during an episode: the tracker only ever sets cells.
-
-With a GL voxel trace bound (:meth:`CoverageTracker.bind_trace`, the env's default), the same
-quantities live in the trace's buffers: the env traces each frame right after drawing it, and the
-tracker reads two counters per step instead of tracing in numpy.
+Both only grow during an episode. The cells and voxels are marked by the env's frame trace
+(:mod:`gpocc_env.voxels.trace`; the tracker defines its floor raster, :meth:`CoverageTracker.
+trace_floor`): on the GL side the tracker reads two counters per step.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.core.limits import check_raster_cells
-from gpocc_env.mappers.protocol import Frame
-from gpocc_env.mappers.raycast import RayCastConfig, cast_frame_cached
 from gpocc_env.scenes.scene import SemanticScene
-
-if TYPE_CHECKING:
-    from gpocc_env.render.voxel_trace import GLVoxelTrace
+from gpocc_env.voxels.trace import RayCastConfig, TraceLabelSource, TraceSpec, VoxelTrace
 
 _BELOW_FLOOR_M = 0.1  # hits are pushed 1 cm into surfaces; keep floor hits in the band
 
@@ -48,14 +40,13 @@ class CoverageStats:
 
 
 class CoverageTracker:
-    """Accumulates coverage over an episode (see the module docstring).
+    """The explored-floor raster of a scene, and the coverage of an episode's trace (module docstring).
 
     Args:
         scene: The scene (its floor polygons and floor height).
         scene_grid: The world-aligned scene voxel grid.
         cell_m: Cell of the explored-area raster, metres.
         max_height_m: Points higher than this above the floor do not count as explored floor.
-        raycast: How frames are traced for the observed volume.
     """
 
     def __init__(
@@ -64,11 +55,9 @@ class CoverageTracker:
         scene_grid: VoxelGridSpec,
         cell_m: float,
         max_height_m: float,
-        raycast: RayCastConfig,
     ) -> None:
         self.grid = scene_grid
         self.cell = float(cell_m)
-        self.raycast = raycast
         self.z_band = (scene.floor_z - _BELOW_FLOOR_M, scene.floor_z + max_height_m)
         bounds = scene.bounds
         self.origin = np.floor(bounds[0, :2] / self.cell) * self.cell  # [2] world xy
@@ -86,18 +75,29 @@ class CoverageTracker:
             raise ValueError(
                 f"CoverageTracker: scene {scene.name!r} has no floor area inside its floor polygons"
             )
-        self.explored = np.zeros(self.floor.shape, dtype=bool)
-        self.observed = np.zeros(scene_grid.num_voxels, dtype=bool)
-        self.trace: GLVoxelTrace | None = None
 
-    def bind_trace(self, trace: GLVoxelTrace | None) -> None:
-        """Keep the coverage in ``trace`` (built from :meth:`trace_floor`), or in numpy again (None)."""
-        if trace is not None and (trace.spec.grid != self.grid or trace.spec.raycast != self.raycast):
-            raise ValueError("CoverageTracker.bind_trace: the trace has another grid or ray-cast config")
-        self.trace = trace
+    def trace_spec(
+        self,
+        raycast: RayCastConfig,
+        column_band: slice,
+        label_source: TraceLabelSource = "none",
+        ground_truth: np.ndarray | None = None,  # [X, Y, Z] uint8, label_source="ground_truth"
+    ) -> TraceSpec:
+        """The :class:`~gpocc_env.voxels.trace.TraceSpec` of a trace on this tracker's grid and floor raster."""
+        return TraceSpec(
+            self.grid,
+            raycast,
+            self.origin,
+            self.cell,
+            np.asarray(self.floor),
+            self.z_band,
+            column_band,
+            label_source,
+            ground_truth,
+        )
 
-    def trace_floor(self) -> dict[str, object]:
-        """The floor-raster fields of a :class:`~gpocc_env.render.voxel_trace.TraceSpec` for this tracker."""
+    def trace_floor(self) -> dict[str, Any]:
+        """The floor-raster fields of a :class:`~gpocc_env.voxels.trace.TraceSpec` for this tracker."""
         return {
             "floor_origin": self.origin,
             "floor_cell": self.cell,
@@ -105,44 +105,9 @@ class CoverageTracker:
             "floor_band": self.z_band,
         }
 
-    def reset(self) -> None:
-        self.explored[:] = False
-        self.observed[:] = False
-        if self.trace is not None:
-            self.trace.reset()
-
-    def update(self, frames: Sequence[Frame]) -> None:
-        """Add what the frames saw (frames the bound trace already traced are skipped)."""
-        if self.trace is not None:
-            for frame in frames:
-                if frame.traced_by is not self.trace:
-                    self.trace.trace_images(frame.depth, frame.labels, frame.cam_to_world)
-            return
-        nx, ny = self.floor.shape
-        for frame in frames:
-            fv = cast_frame_cached(frame.depth, frame.intrinsics, frame.cam_to_world, self.grid, self.raycast)
-            self.observed[fv.free_index] = True
-            self.observed[fv.hit_index[fv.hit_index >= 0]] = True
-            pts = fv.hit_points
-            band = (pts[:, 2] >= self.z_band[0]) & (pts[:, 2] <= self.z_band[1])
-            ij = np.floor((pts[band, :2] - self.origin) / self.cell).astype(np.int64)
-            ok = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
-            self.explored[ij[ok, 0], ij[ok, 1]] = True
-
-    def stats(self) -> CoverageStats:
-        if self.trace is not None:  # the trace counts its cells' 0 -> 1 transitions
-            observed, explored = self.trace.counts()
-        else:
-            observed = int(np.count_nonzero(self.observed))
-            explored = int(np.count_nonzero(self.explored & self.floor))
+    def stats(self, trace: VoxelTrace) -> CoverageStats:
+        """The coverage of the episode so far, from the trace built with :meth:`trace_floor`."""
+        observed, explored = trace.counts()  # explored: floor cells only
         explored_m2 = float(explored) * self.cell**2
         observed_m3 = float(observed) * self.grid.voxel_size**3
         return CoverageStats(explored_m2, min(explored_m2 / self.floor_area_m2, 1.0), observed_m3)
-
-    def observed_mask(self) -> np.ndarray:
-        """``[X, Y, Z]`` bool view: voxels observed so far this episode (the embodied protocol's mask)."""
-        if self.trace is not None:
-            return self.trace.observed()
-        view = self.observed.reshape(self.grid.shape)
-        view.flags.writeable = False
-        return view

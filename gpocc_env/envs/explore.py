@@ -6,7 +6,7 @@ import logging
 import math
 from collections.abc import Mapping
 from concurrent.futures import ThreadPoolExecutor
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
@@ -19,9 +19,11 @@ from gpocc_env.agent.motion import (
     apply_motion,
     wrap_angle,
 )
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import local_grid_for_pose
 from gpocc_env.envs.config import ExploreConfig
 from gpocc_env.envs.coverage import CoverageStats, CoverageTracker
+from gpocc_env.envs.episode import Episode, SceneState
 from gpocc_env.envs.inputs import check_reset_options, parse_action, parse_start_pose
 from gpocc_env.envs.observations import (
     EgocentricMapSampler,
@@ -32,17 +34,14 @@ from gpocc_env.envs.observations import (
     relative_pose,
 )
 from gpocc_env.envs.render_composite import CompositeRenderer
-from gpocc_env.envs.rewards import RewardCalculator
 from gpocc_env.envs.scene_source import SceneGroundTruth, SceneSource, scene_ground_truth
+from gpocc_env.envs.tasks import StepOutcome, make_task
 from gpocc_env.envs.topdown import z_band_slice
-from gpocc_env.mappers.factory import make_mapper
-from gpocc_env.mappers.oracle import OracleMapper
-from gpocc_env.mappers.protocol import Frame, occupancy_labels
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.mappers.registry import make_mapper
 from gpocc_env.metrics.running import RunningConfusion
 from gpocc_env.scenes.scene import SemanticScene
-
-if TYPE_CHECKING:
-    from gpocc_env.render.voxel_trace import GLVoxelTrace
+from gpocc_env.voxels.trace import NumpyVoxelTrace
 
 logger = logging.getLogger(__name__)
 
@@ -93,7 +92,7 @@ class ExploreEnv(gym.Env):
 
     ## Rewards
 
-    Weighted terms (``RewardConfig``), each reported in ``info["reward_terms"]``; the reward is their sum:
+    With the default task (``"explore"``, :class:`~gpocc_env.envs.tasks.ExploreTask`), weighted terms (``RewardConfig``), each reported in ``info["reward_terms"]``; the reward is their sum:
     ``coverage`` (0.02 per m^2 of newly explored floor, Active Neural SLAM; or per m^3 of observed volume),
     ``occupancy`` (increase of the mapper's scene-level IoU over the whole ground-truth grid; off by default),
     ``collision`` (penalty when the motion was blocked; off) and ``step`` (per-step penalty; off).
@@ -111,8 +110,8 @@ class ExploreEnv(gym.Env):
 
     ## Episode end
 
-    Terminated on ``stop`` (when enabled) or when the explored ratio reaches ``coverage_target``;
-    truncated after ``max_episode_steps`` (500 through registration).
+    With the default task (``"explore"``): terminated on ``stop`` (when enabled) or when the explored
+    ratio reaches ``coverage_target``; truncated after ``max_episode_steps`` (500 through registration).
 
     ## Info
 
@@ -127,9 +126,10 @@ class ExploreEnv(gym.Env):
     :class:`~gpocc_env.envs.config.ExploreConfig` (sub-configs as dicts: ``camera={"width": 64}``),
     or ``config=ExploreConfig(...)``. Unknown fields are errors listing the valid ones.
     ``render_mode="rgb_array"``: :meth:`render` returns camera view | mapper map | ground-truth map.
-    ``trace_backend="gl"`` (default) traces each frame for coverage and the oracle in a compute
-    shader right after drawing it (:mod:`gpocc_env.render.voxel_trace`); ``"numpy"`` runs the
-    reference trace (:mod:`gpocc_env.mappers.raycast`), the same map up to float rounding.
+    Each frame is traced once, for coverage and the oracle's map together (:mod:`gpocc_env.voxels.trace`):
+    ``trace_backend="gl"`` (default) in a compute shader right after drawing it; ``"numpy"`` by the
+    reference tracer, the same map up to float rounding. ``task=`` picks the reward and termination
+    (:mod:`gpocc_env.envs.tasks`; ``GPOcc/ExploreCoverageTarget-v0`` is ``task="coverage_target"``).
 
     ## Version history
 
@@ -162,7 +162,12 @@ class ExploreEnv(gym.Env):
         self.config = ExploreConfig.from_dict(config if config is not None else fields)
         self.render_mode = render_mode
         cfg = self.config
-        self.mapper = make_mapper(cfg.mapper, **dict(cfg.mapper_kwargs or {}))
+        self.mapper: MapperBase | None = make_mapper(cfg.mapper, **dict(cfg.mapper_kwargs or {}))
+        self.task = make_task(cfg.task, cfg, cfg.task_kwargs)
+        if self.task.needs_scene_iou and self.mapper is None:
+            raise ValueError(
+                f"ExploreEnv: task {type(self.task).__name__} scores the mapper, but mapper=None"
+            )
         self.keys = cfg.resolved_keys()
         self._actions = action_table(cfg.motion)
         if cfg.motion.mode == "discrete":
@@ -173,42 +178,34 @@ class ExploreEnv(gym.Env):
         self._rgb_keys, self._depth_keys = image_keys(cfg.camera)
         self._map_sampler = EgocentricMapSampler(cfg.observation.map_size, cfg.observation.map_cell_m)
         self._source = SceneSource(cfg.scene, cfg.split, cfg.scene_pool, options=cfg.scene_options)
-        self._rewards = RewardCalculator(cfg.reward)
         self._composite = CompositeRenderer()
-        # Built lazily at the first reset, in the process that steps the env (vector-env workers).
-        self._renderer: Any = None
-        self._trace: GLVoxelTrace | None = None
-        self._scene: SemanticScene | None = None
-        self._gt: SceneGroundTruth | None = None
-        self._nav: NavigationGrid | None = None
-        self._coverage: CoverageTracker | None = None
-        self._trajectory: TrajectoryRaster | None = None
-        self._pose: AgentPose | None = None
-        self._start: AgentPose | None = None
-        self._frames: list[Frame] = []
-        # The mapper's scores, updated from the voxels that changed (gpocc_env/metrics/running.py).
-        self._scored_observed: RunningConfusion | None = None  # embodied: the voxels observed so far
-        self._scored_scene: RunningConfusion | None = None  # the whole scene grid (occupancy reward)
-        self._steps = 0
-        self._collisions = 0
+        # Built at reset, in the process that steps the env (vector-env workers): the scene's state
+        # when a reset brings a new scene, the episode's at every reset (gpocc_env/envs/episode.py).
+        self._world: SceneState | None = None
+        self._episode: Episode | None = None
 
     # --- properties ---------------------------------------------------------------------------
     @property
     def scene(self) -> SemanticScene | None:
         """The current episode's scene (None before the first reset)."""
-        return self._scene
+        return self._world.scene if self._world is not None else None
 
     @property
     def agent_pose(self) -> AgentPose | None:
-        return self._pose
+        return self._episode.pose if self._episode is not None else None
 
     @property
     def navigation(self) -> NavigationGrid | None:
-        return self._nav
+        return self._world.navigation if self._world is not None else None
 
     @property
     def ground_truth(self) -> SceneGroundTruth | None:
-        return self._gt
+        return self._world.ground_truth if self._world is not None else None
+
+    @property
+    def episode(self) -> Episode | None:
+        """The current episode's state (None before the first reset and after :meth:`close`)."""
+        return self._episode
 
     @property
     def action_names(self) -> tuple[str, ...]:
@@ -221,48 +218,50 @@ class ExploreEnv(gym.Env):
         super().reset(seed=seed)
         options = check_reset_options(options)
         scene = self._source.get(self.np_random, options.get("scene"), options.get("scene_options"))
-        if scene is not self._scene:
-            self._setup_scene(scene)
-        assert self._nav is not None and self._coverage is not None and self._trajectory is not None
-        self._pose = self._start_pose(options.get("start_pose"))
-        self._start = self._pose
-        self._steps = 0
-        self._collisions = 0
-        self._coverage.reset()
-        self._trajectory.reset(self._pose.xy)
-        self._scored_observed.reset()  # type: ignore[union-attr]
-        self._scored_scene.reset()  # type: ignore[union-attr]
+        if self._world is None or scene is not self._world.scene:
+            self._release_world()
+            self._world = self._setup_scene(scene)
+        world = self._world
+        pose = self._start_pose(world, options.get("start_pose"))
+        cell = self.config.observation.map_cell_m
+        grid = world.ground_truth.grid
+        shape = tuple(int(s) for s in np.ceil(grid.extent[:2] / cell).astype(np.int64))
+        trajectory = TrajectoryRaster(grid.origin[:2], (shape[0], shape[1]), cell)
+        trajectory.reset(pose.xy)
+        world.trace.reset()
+        world.scored_observed.reset()
+        world.scored_scene.reset()
         if self.mapper is not None:
-            self.mapper.reset(self._gt.grid)  # type: ignore[union-attr]
-        self._frames = self._capture()
-        self._perceive(self._frames)
-        stats = self._coverage.stats()
-        self._rewards.reset(
-            self._coverage_value(stats), self._scene_iou() if self._rewards.needs_iou else 0.0
-        )
-        return self._observation(stats), self._info(stats, {}, collided=False)
+            self.mapper.reset(grid)
+        ep = self._episode = Episode(world, start=pose, pose=pose, trajectory=trajectory)
+        ep.frames = self._capture(ep)
+        self._perceive(ep)
+        stats = world.coverage.stats(world.trace)
+        iou = self._scene_iou(world) if self.task.needs_scene_iou else None
+        self.task.reset(StepOutcome(stats, iou))
+        return self._observation(ep, stats), self._info(ep, stats, {}, collided=False)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
-        if self._pose is None:
+        ep = self._episode
+        if ep is None:
             raise RuntimeError("ExploreEnv.step: call reset() first")
+        world = ep.world
         command = parse_action(action, self.action_space, self._actions, self.config.motion)
         collided = False
         if not command.stop:
-            result = apply_motion(self._pose, command, self._nav, self.config.motion)  # type: ignore[arg-type]
+            result = apply_motion(ep.pose, command, world.navigation, self.config.motion)
             collided = result.collided
-            self._pose = result.pose
-            self._collisions += int(collided)
-            self._trajectory.add(self._pose.xy)  # type: ignore[union-attr]
-            self._frames = self._capture()
-            self._perceive(self._frames)
-        self._steps += 1
-        stats = self._coverage.stats()  # type: ignore[union-attr]
-        iou = self._scene_iou() if self._rewards.needs_iou else None
-        terms = self._rewards.step(self._coverage_value(stats), iou, collided)
+            ep.pose = result.pose
+            ep.collisions += int(collided)
+            ep.trajectory.add(ep.pose.xy)
+            ep.frames = self._capture(ep)
+            self._perceive(ep)
+        ep.steps += 1
+        stats = world.coverage.stats(world.trace)
+        iou = self._scene_iou(world) if self.task.needs_scene_iou else None
+        terms, terminated = self.task.step(StepOutcome(stats, iou, collided, command.stop, ep.steps))
         reward = float(sum(terms.values()))
-        target = self.config.coverage_target
-        terminated = bool(command.stop or (target is not None and stats.explored_ratio >= target))
-        return self._observation(stats), reward, terminated, False, self._info(stats, terms, collided)
+        return self._observation(ep, stats), reward, terminated, False, self._info(ep, stats, terms, collided)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -270,200 +269,173 @@ class ExploreEnv(gym.Env):
                 "ExploreEnv.render: render_mode is None; make the env with render_mode='rgb_array'"
             )
             return None
-        if self._pose is None:
+        ep = self._episode
+        if ep is None:
             raise RuntimeError("ExploreEnv.render: call reset() first")
         pred = obs = None
         if self.mapper is not None:
-            pred, obs = occupancy_labels(self.mapper), self.mapper.observed()
+            pred, obs = self.mapper.labels(), self.mapper.observed()
+        gt = ep.world.ground_truth
         return self._composite.draw(
-            self._frames[0].rgb,
-            self._gt.grid,  # type: ignore[union-attr]
-            self._gt.labels,  # type: ignore[union-attr]
-            pred,
-            obs,
-            self._trajectory.points,  # type: ignore[union-attr]
-            self._pose,
+            ep.frames[0].rgb, gt.grid, gt.labels, pred, obs, ep.trajectory.points, ep.pose
         )
 
     def close(self) -> None:
-        self._unbind_trace()
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._release_world()
         if self.mapper is not None:
             self.mapper.close()
-        self._scene = None
-        self._pose = None
+        self._world = None
+        self._episode = None
         super().close()
 
-    # --- episode setup ------------------------------------------------------------------------
-    def _unbind_trace(self) -> None:
-        """Detach the coverage tracker and the mapper from the trace (before its renderer closes)."""
-        if self._trace is None:
-            return
-        if self._coverage is not None:
-            self._coverage.bind_trace(None)
-        if getattr(self.mapper, "trace", None) is self._trace:
-            self.mapper.bind_trace(None)  # type: ignore[union-attr]
-        self._trace = None
-
-    def _setup_scene(self, scene: SemanticScene) -> None:
-        """Per-scene state: ground truth, navigation grid, renderer, coverage rasters."""
+    # --- scene setup --------------------------------------------------------------------------
+    def _setup_scene(self, scene: SemanticScene) -> SceneState:
+        """Per-scene state: ground truth, navigation grid, renderer, coverage raster, the frame trace."""
         from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
 
         cfg = self.config
         # The navigation grid and the voxel ground truth are independent numpy work of seconds on a
         # large scan (when neither cache holds them): build them side by side.
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="gpocc-nav") as pool:
-            nav = pool.submit(navigation_grid, scene, cfg.agent)
-            self._gt = scene_ground_truth(scene, cfg.voxel_size)
-            self._nav = nav.result()
-        self._scored_observed = RunningConfusion(self._gt.labels)
-        self._scored_scene = RunningConfusion(self._gt.labels)
-        self._unbind_trace()
-        if self._renderer is not None:
-            self._renderer.close()
+            nav_job = pool.submit(navigation_grid, scene, cfg.agent)
+            gt = scene_ground_truth(scene, cfg.voxel_size)
+            nav = nav_job.result()
         cam = cfg.camera
-        self._renderer = SceneRenderer(
+        renderer = SceneRenderer(
             scene,
             RenderConfig(
                 width=cam.width, height=cam.height, hfov_deg=cam.hfov_deg, znear=cam.znear, zfar=cam.zfar
             ),
         )
-        attach = getattr(self.mapper, "attach_ground_truth", None)
-        if callable(attach):  # the oracle may take classes from the voxel ground truth
-            attach(self._gt.grid, self._gt.labels)
-        self._coverage = CoverageTracker(
-            scene, self._gt.grid, cfg.coverage_cell_m, cfg.agent.height, cfg.raycast
+        coverage = CoverageTracker(scene, gt.grid, cfg.coverage_cell_m, cfg.agent.height)
+        band = z_band_slice(gt.grid, scene.floor_z + cfg.agent.step_height, scene.floor_z + cfg.agent.height)
+        # One trace per frame for coverage and, when it traces with the env's settings, the mapper.
+        source = None
+        if self.mapper is not None:
+            self.mapper.attach_ground_truth(gt.grid, gt.labels)
+            source = self.mapper.shared_trace_labels(cfg.raycast)
+        spec = coverage.trace_spec(
+            cfg.raycast, band, source or "none", gt.labels if source == "ground_truth" else None
         )
-        grid = self._gt.grid
-        self._band = z_band_slice(
-            grid, scene.floor_z + cfg.agent.step_height, scene.floor_z + cfg.agent.height
-        )
-        self._trace = self._make_trace() if cfg.trace_backend == "gl" else None
-        cell = cfg.observation.map_cell_m
-        shape = tuple(int(s) for s in np.ceil(grid.extent[:2] / cell).astype(np.int64))
-        self._trajectory = TrajectoryRaster(grid.origin[:2], shape, cell)  # type: ignore[arg-type]
-        self._scene = scene
-        logger.info(
-            "scene %s: grid %s, %.1f m^2 navigable", scene.name, grid.shape, self._nav.navigable_area_m2
+        gl = renderer.voxel_trace(spec) if cfg.trace_backend == "gl" else None
+        trace = gl if gl is not None else NumpyVoxelTrace(spec, renderer.intrinsics)
+        if self.mapper is not None:
+            self.mapper.use_trace(trace if source is not None else None)
+        logger.info("scene %s: grid %s, %.1f m^2 navigable", scene.name, gt.grid.shape, nav.navigable_area_m2)
+        return SceneState(
+            scene,
+            gt,
+            nav,
+            renderer,
+            coverage,
+            trace,
+            mapper_shares_trace=source is not None,
+            band=band,
+            scored_observed=RunningConfusion(gt.labels),
+            scored_scene=RunningConfusion(gt.labels),
         )
 
-    def _make_trace(self) -> GLVoxelTrace | None:
-        """The GL voxel trace for coverage (and the oracle mapper when its settings allow), or None."""
-        from gpocc_env.render.voxel_trace import TraceSpec
+    def _release_world(self) -> None:
+        """Take the trace back from the mapper and close the scene's renderer (which frees the GL trace)."""
+        if self._world is None:
+            return
+        if self.mapper is not None:
+            self.mapper.use_trace(None)
+        self._world.renderer.close()
 
-        cfg, gt, coverage = self.config, self._gt, self._coverage
-        assert gt is not None and coverage is not None
-        oracle = self.mapper if isinstance(self.mapper, OracleMapper) else None
-        if oracle is not None and oracle.config.raycast != cfg.raycast:
-            logger.info("oracle mapper traces with its own ray-cast config: it stays in numpy")
-            oracle = None
-        source = "none" if oracle is None else oracle.config.label_source
-        spec = TraceSpec(
-            gt.grid,
-            cfg.raycast,
-            column_band=self._band,
-            label_source=source,
-            ground_truth=gt.labels if source == "ground_truth" else None,
-            **coverage.trace_floor(),  # type: ignore[arg-type]
-        )
-        trace = self._renderer.voxel_trace(spec)
-        coverage.bind_trace(trace)
-        if oracle is not None:
-            oracle.bind_trace(trace)
-        return trace
-
-    def _start_pose(self, option: Any) -> AgentPose:
-        nav = self._nav
-        assert nav is not None and self._scene is not None
+    def _start_pose(self, world: SceneState, option: Any) -> AgentPose:
+        nav = world.navigation
         if option is not None:
-            return parse_start_pose(option, nav, self.config.motion, self._scene.name)
+            return parse_start_pose(option, nav, self.config.motion, world.scene.name)
         xy = nav.sample_free_xy(self.np_random, self.config.start_clearance_m)
         yaw = float(self.np_random.uniform(-math.pi, math.pi))
         return AgentPose(float(xy[0]), float(xy[1]), wrap_angle(yaw), 0.0)
 
     # --- per step -----------------------------------------------------------------------------
-    def _capture(self) -> list[Frame]:
-        """Render every camera of the rig at the current pose."""
-        cfg, pose, scene = self.config, self._pose, self._scene
-        assert pose is not None and scene is not None
-        trace = self._trace
-        # The traced oracle reads the label attachment in place: no label read-back then.
-        labels = getattr(self.mapper, "needs_labels", False) and not (
-            trace is not None and getattr(self.mapper, "trace", None) is trace
+    def _capture(self, ep: Episode) -> list[Frame]:
+        """Render every camera of the rig at the current pose (traced on the GL side as drawn, if GL)."""
+        cfg, world = self.config, ep.world
+        # A mapper that shares the trace reads the labels there (on the GL side: in place).
+        labels = world.trace.needs_label_images or (
+            self.mapper is not None and self.mapper.needs_labels and not world.mapper_shares_trace
         )
         modes = ("rgb", "depth", "labels") if labels else ("rgb", "depth")
+        draw_trace, intr = world.trace.draw_trace, world.renderer.intrinsics
         frames = []
         for i, offset in enumerate(cfg.camera.yaw_offsets_rad):
-            cam_to_world = pose.camera_pose(scene.floor_z, cfg.agent.camera_height, offset)
-            out = self._renderer.render(cam_to_world, modes=modes, trace=trace)
-            intr = self._renderer.intrinsics
-            frames.append(Frame(out.rgb, out.depth, intr, cam_to_world, out.labels, i, self._steps, trace))
+            cam_to_world = ep.pose.camera_pose(world.scene.floor_z, cfg.agent.camera_height, offset)
+            out = world.renderer.render(cam_to_world, modes=modes, trace=draw_trace)
+            frames.append(Frame(out.rgb, out.depth, intr, cam_to_world, out.labels, i, ep.steps))
         return frames
 
-    def _perceive(self, frames: list[Frame]) -> None:
-        self._coverage.update(frames)  # type: ignore[union-attr]
+    def _perceive(self, ep: Episode) -> None:
+        """Trace the step's frames once (coverage, and the mapper's map when shared), then update the mapper."""
+        ep.world.trace.record_captured(ep.frames)
         if self.mapper is not None:
-            self.mapper.update(frames)
+            self.mapper.update(ep.frames)
 
-    def _coverage_value(self, stats: CoverageStats) -> float:
-        return stats.explored_m2 if self.config.reward.coverage_kind == "area" else stats.observed_m3
+    def _require_mapper(self, what: str) -> MapperBase:
+        if self.mapper is None:
+            raise RuntimeError(f"ExploreEnv.{what}: needs a mapper (mapper=None)")
+        return self.mapper
 
-    def _scene_iou(self, pred: np.ndarray | None = None) -> float:
+    def _scene_iou(self, world: SceneState, pred: np.ndarray | None = None) -> float:
         """The mapper's binary IoU on the whole scene grid (``pred``: its labels, when already read)."""
-        scored = self._scored_scene
-        assert scored is not None
-        scored.update(occupancy_labels(self.mapper) if pred is None else pred)  # type: ignore[arg-type]
-        return scored.binary_iou()
+        labels = self._require_mapper("scene_iou").labels() if pred is None else pred
+        world.scored_scene.update(labels)
+        return world.scored_scene.binary_iou()
 
     # --- outputs ------------------------------------------------------------------------------
-    def _observation(self, stats: CoverageStats) -> dict[str, np.ndarray]:
+    def _observation(self, ep: Episode, stats: CoverageStats) -> dict[str, np.ndarray]:
         obs: dict[str, np.ndarray] = {}
-        zfar = self.config.camera.zfar
-        chw = self.config.observation.image_layout == "chw"
+        cfg, world = self.config, ep.world
+        zfar = cfg.camera.zfar
+        chw = cfg.observation.image_layout == "chw"
         if "rgb" in self.keys:
-            for key, frame in zip(self._rgb_keys, self._frames, strict=True):
+            for key, frame in zip(self._rgb_keys, ep.frames, strict=True):
                 obs[key] = np.ascontiguousarray(frame.rgb.transpose(2, 0, 1)) if chw else frame.rgb
         if "depth" in self.keys:
-            for key, frame in zip(self._depth_keys, self._frames, strict=True):
+            for key, frame in zip(self._depth_keys, ep.frames, strict=True):
                 depth = np.clip(frame.depth, 0.0, zfar).astype(np.float32)
                 obs[key] = depth[None] if chw else depth[:, :, None]
         if "pose" in self.keys:
-            obs["pose"] = relative_pose(self._pose, self._start)  # type: ignore[arg-type]
+            obs["pose"] = relative_pose(ep.pose, ep.start)
         if "map" in self.keys:
             egomap = egocentric_map(  # [C, S, S]
-                self.mapper,  # type: ignore[arg-type]
-                self._gt.grid,  # type: ignore[union-attr]
-                self._band,
-                self._pose,  # type: ignore[arg-type]
-                self._trajectory,  # type: ignore[arg-type]
+                self._require_mapper("map"),
+                world.ground_truth.grid,
+                world.band,
+                ep.pose,
+                ep.trajectory,
                 self._map_sampler,
-                self.config.observation,
-                self.config.agent.radius,
+                cfg.observation,
+                cfg.agent.radius,
             )
             obs["map"] = egomap if chw else np.ascontiguousarray(egomap.transpose(1, 2, 0))
         if "occupancy" in self.keys:
             grid = local_grid_for_pose(
-                self._frames[0].cam_to_world,
-                self._scene.floor_z,  # type: ignore[union-attr]
-                self.config.voxel_size,
-                self.config.observation.occupancy_shape,
+                ep.frames[0].cam_to_world,
+                world.scene.floor_z,
+                cfg.voxel_size,
+                cfg.observation.occupancy_shape,
             )
-            obs["occupancy"] = np.ascontiguousarray(occupancy_labels(self.mapper, grid), dtype=np.uint8)  # type: ignore[arg-type]
+            labels = self._require_mapper("occupancy").labels(grid)
+            obs["occupancy"] = np.ascontiguousarray(labels, dtype=np.uint8)
         if "coverage" in self.keys:
             obs["coverage"] = np.array([stats.explored_ratio], dtype=np.float32)
         return obs
 
-    def _info(self, stats: CoverageStats, terms: dict[str, float], collided: bool) -> dict[str, Any]:
+    def _info(
+        self, ep: Episode, stats: CoverageStats, terms: dict[str, float], collided: bool
+    ) -> dict[str, Any]:
         info: dict[str, Any] = {
             "explored_area_m2": stats.explored_m2,
             "explored_ratio": stats.explored_ratio,
             "observed_volume_m3": stats.observed_m3,
-            "collisions": self._collisions,
+            "collisions": ep.collisions,
             "collided": collided,
             "reward_terms": dict(terms),
-            "scene": self._scene.name,  # type: ignore[union-attr]
+            "scene": ep.world.scene.name,
         }
         if self.config.info_metrics:
             info.update(self.metrics())
@@ -471,11 +443,10 @@ class ExploreEnv(gym.Env):
 
     def metrics(self) -> dict[str, float]:
         """The mapper's scene-level ``iou`` / ``miou`` on the observed voxels, and ``scene_iou`` on the whole grid."""
-        if self.mapper is None or self._gt is None:
+        if self.mapper is None or self._world is None:
             raise RuntimeError("ExploreEnv.metrics: needs a mapper and a reset env")
-        pred = occupancy_labels(self.mapper)
-        scored = self._scored_observed
-        assert scored is not None
-        scored.update(pred, self._coverage.observed_mask())  # type: ignore[union-attr]
-        m = scored.metrics
-        return {"iou": float(m.iou()), "miou": float(m.miou()), "scene_iou": self._scene_iou(pred)}
+        world = self._world
+        pred = self.mapper.labels()
+        world.scored_observed.update(pred, world.trace.observed())
+        m = world.scored_observed.metrics
+        return {"iou": float(m.iou()), "miou": float(m.miou()), "scene_iou": self._scene_iou(world, pred)}

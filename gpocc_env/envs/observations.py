@@ -25,7 +25,7 @@ from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.core.limits import check_raster_cells
 from gpocc_env.envs.config import CameraConfig, ObservationConfig
 from gpocc_env.envs.topdown import obstacle_and_explored
-from gpocc_env.mappers.protocol import Mapper, occupancy_labels
+from gpocc_env.mappers.base import MapperBase
 
 POSE_LIMIT_M = 1000.0
 
@@ -146,7 +146,7 @@ class TrajectoryRaster:
 
 
 def egocentric_map(
-    mapper: Mapper,
+    mapper: MapperBase,
     grid: VoxelGridSpec,
     band: slice,
     pose: AgentPose,
@@ -169,14 +169,13 @@ def egocentric_map(
         lo = np.clip(np.floor((pose.xy - reach - grid.origin[:2]) / grid.voxel_size).astype(int), 0, shape2)
         hi = np.clip(np.ceil((pose.xy + reach - grid.origin[:2]) / grid.voxel_size).astype(int), 0, shape2)
         window = (slice(lo[0], max(hi[0], lo[0] + 1)), slice(lo[1], max(hi[1], lo[1] + 1)))
-        fast = getattr(mapper, "columns", None)
-        columns = fast(band) if callable(fast) else None  # (occupied, observed) [X, Y] on the scene grid
+        columns = mapper.columns(band)  # (occupied, observed) [X, Y] on the scene grid, or None
         if columns is not None:
             occupied = columns[0][window]
             explored = columns[1][window] & ~occupied
         else:
             occupied, explored = obstacle_and_explored(
-                occupancy_labels(mapper)[window], mapper.observed()[window], band
+                mapper.labels()[window], mapper.observed()[window], band
             )
         rasters = {"occupied": occupied, "explored": explored}
         origin = grid.origin[:2] + lo * grid.voxel_size

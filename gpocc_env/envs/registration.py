@@ -2,7 +2,9 @@
 
 Ids carry versions; variants are kwargs (``gymnasium.make("GPOcc/Explore-v0", camera={"num_cameras": 4})``).
 A variant's own settings are merged *into* the sub-config dicts given to ``make``, so
-``make("GPOcc/ExploreMultiView-v0", camera={"width": 64})`` keeps its four cameras.
+``make("GPOcc/ExploreMultiView-v0", camera={"width": 64})`` keeps its four cameras. A variant that
+sets only top-level fields (another task) is registered with Gymnasium's ``register(kwargs=...)``
+(:data:`KWARG_VARIANTS`); ``make`` kwargs override them.
 """
 
 from __future__ import annotations
@@ -18,7 +20,11 @@ VARIANTS: dict[str, dict[str, dict[str, Any]]] = {
     "GPOcc/ExploreMultiView-v0": {"camera": {"num_cameras": 4}},
     "GPOcc/ExploreContinuous-v0": {"motion": {"mode": "continuous"}},
 }
-ENV_IDS: tuple[str, ...] = tuple(VARIANTS)
+# Variants that only set top-level ExploreConfig fields: Gymnasium's register(kwargs=) carries them.
+KWARG_VARIANTS: dict[str, dict[str, Any]] = {
+    "GPOcc/ExploreCoverageTarget-v0": {"task": "coverage_target"},  # gpocc_env.envs.tasks
+}
+ENV_IDS: tuple[str, ...] = (*VARIANTS, *KWARG_VARIANTS)
 
 # The driving env (gpocc_env.envs.drive): its own config, variants the same way.
 DRIVE_MAX_EPISODE_STEPS = 200  # 100 s at the nuScenes keyframe rate (0.5 s a step)
@@ -85,9 +91,12 @@ def register_envs() -> None:
     """Register every id of :data:`ENV_IDS` and :data:`DRIVE_ENV_IDS` (idempotent)."""
     from gymnasium.envs.registration import register, registry
 
-    for env_id in ENV_IDS:
+    for env_id in VARIANTS:
         if env_id not in registry:
             register(id=env_id, entry_point=_ENTRY_POINTS[env_id], max_episode_steps=MAX_EPISODE_STEPS)
+    for env_id, kwargs in KWARG_VARIANTS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point=ENTRY_POINT, max_episode_steps=MAX_EPISODE_STEPS, kwargs=kwargs)
     for env_id in DRIVE_ENV_IDS:
         if env_id not in registry:
             register(id=env_id, entry_point=_ENTRY_POINTS[env_id], max_episode_steps=DRIVE_MAX_EPISODE_STEPS)

@@ -1,20 +1,24 @@
-"""Mappers: the perception protocol, the oracle mapper and the factory the env uses."""
+"""Mappers: the mapper base class and protocol, the oracle mappers and the registry the envs build them from."""
 
-from gpocc_env.mappers.factory import MAPPER_NAMES, make_mapper
+from gpocc_env.mappers.base import MapperBase, ProtocolMapper, labels_from_probs
 from gpocc_env.mappers.oracle import OracleMapper, OracleMapperConfig
-from gpocc_env.mappers.protocol import Frame, Mapper, labels_from_probs, occupancy_labels
-from gpocc_env.mappers.raycast import FrameVoxels, RayCastConfig, cast_frame
+from gpocc_env.mappers.protocol import Frame, Mapper, occupancy_labels
+from gpocc_env.mappers.registry import make_mapper, mapper_names, register_mapper
+from gpocc_env.voxels.trace import FrameVoxels, RayCastConfig, cast_frame
 
 __all__ = [
-    "MAPPER_NAMES",
     "Frame",
     "FrameVoxels",
     "Mapper",
+    "MapperBase",
     "OracleMapper",
     "OracleMapperConfig",
+    "ProtocolMapper",
     "RayCastConfig",
     "cast_frame",
     "labels_from_probs",
     "make_mapper",
+    "mapper_names",
     "occupancy_labels",
+    "register_mapper",
 ]

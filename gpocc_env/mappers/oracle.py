@@ -1,10 +1,10 @@
 """The oracle mapper: back-projects the rendered depth and label images into the scene grid.
 
 It is the upper bound of any learned mapper (exact depth, exact classes) and the fast mode for RL.
-Per voxel it keeps the evidence of the frames so far (:mod:`.raycast`): the class of the latest
-surface hit that fell in it, and whether any ray observed it (hit or seen through). A voxel that
-was ever hit stays occupied: the scenes are static, and free-space samples that graze a surface's
-voxel must not erase it.
+Per voxel it keeps the evidence of the frames so far, traced by :mod:`gpocc_env.voxels.trace`: the
+class of the surface hits that fell in it, and whether any ray observed it (hit or seen through).
+A voxel that was ever hit stays occupied: the scenes are static, and free-space samples that graze
+a surface's voxel must not erase it.
 
 ``label_source="ground_truth"`` takes a hit voxel's class from the voxelised ground truth (handed over
 with :meth:`OracleMapper.attach_ground_truth`) instead of the rendered label image: the same map
@@ -13,34 +13,39 @@ renders RGB and depth only), for RL runs that only need the fast oracle.
 
 Where surfaces of several classes fall in one voxel, the voxel keeps the highest-priority class any
 frame hit it with: the voxelizer's rule (:mod:`gpocc_env.voxels.priority`, "the smaller, more
-specific thing wins"), so that the oracle agrees with the ground truth it is scored against, and
-an order-free rule that the GL voxel trace (:mod:`gpocc_env.render.voxel_trace`) computes with an
-atomic max.
+specific thing wins"), so that the oracle agrees with the ground truth it is scored against.
 
-Bound to a GL voxel trace (:meth:`OracleMapper.bind_trace`, what the env does by default), the state
-lives in the trace's buffers: frames the env traced right after drawing them are skipped, other
-frames are uploaded and traced, and the state is read back when asked for.
+The oracle's map *is* a frame trace. When the env traces its frames with the oracle's ray-cast
+settings (the default), the oracle reads its map from the env's trace (:meth:`OracleMapper.
+shared_trace_labels`, :meth:`OracleMapper.use_trace`): every frame is traced once, for coverage and
+the map together, on the GL side by default. Otherwise (used alone, or with other settings) it
+traces the frames of :meth:`OracleMapper.update` in its own numpy trace.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from gpocc_env.core.classes import EMPTY, IGNORE, NUM_CLASSES
+from gpocc_env.core.classes import EMPTY, NUM_CLASSES
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.protocol import Frame
-from gpocc_env.mappers.raycast import RayCastConfig, cast_frame_cached, flat_voxel_index
-from gpocc_env.voxels.priority import priority_rank
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.voxels.trace import (
+    NumpyVoxelTrace,
+    RayCastConfig,
+    TraceLabelSource,
+    TraceSpec,
+    VoxelTrace,
+    flat_voxel_index,
+)
 
-if TYPE_CHECKING:
-    from gpocc_env.render.voxel_trace import GLVoxelTrace
-
-_PRIORITY_RANK = np.array([priority_rank(c) for c in range(256)], dtype=np.int64)  # class id -> rank
-_PRIORITY_RANK.setflags(write=False)
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -60,14 +65,14 @@ class OracleMapperConfig:
             )
 
 
-class OracleMapper:
+class OracleMapper(MapperBase):
     """Ground-truth depth + labels -> per-voxel class evidence on the scene grid (see the module docstring)."""
 
     def __init__(
         self,
         config: OracleMapperConfig | None = None,
         label_source: Literal["image", "ground_truth"] | None = None,
-        **raycast: object,
+        **raycast: Any,
     ) -> None:
         """Args:
         config: The full config.
@@ -77,16 +82,13 @@ class OracleMapper:
         if config is not None and (raycast or label_source is not None):
             raise ValueError("OracleMapper: pass either config or keyword arguments, not both")
         self.config = config or OracleMapperConfig(
-            raycast=RayCastConfig(**raycast),  # type: ignore[arg-type]
-            label_source=label_source or "image",
+            raycast=RayCastConfig(**raycast), label_source=label_source or "image"
         )
-        self._gt_labels: np.ndarray | None = None  # [X*Y*Z] uint8, label_source="ground_truth"
+        self._gt_labels: np.ndarray | None = None  # [X, Y, Z] uint8, label_source="ground_truth"
         self._gt_grid: VoxelGridSpec | None = None
         self._grid: VoxelGridSpec | None = None
-        self._labels = np.zeros(0, dtype=np.uint8)  # [X*Y*Z] class of the latest hit, 0 = none
-        self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z]
-        self.trace: GLVoxelTrace | None = None
-        self._traced = False
+        self._shared: VoxelTrace | None = None  # the env's trace, when it traces with our settings
+        self._state: VoxelTrace | None = None  # where this episode's map lives (None: ground truth missing)
 
     @property
     def needs_labels(self) -> bool:
@@ -98,64 +100,56 @@ class OracleMapper:
         labels = np.asarray(labels, dtype=np.uint8)
         if labels.shape != grid.shape:
             raise ValueError(f"OracleMapper.attach_ground_truth: labels {labels.shape} != grid {grid.shape}")
-        self._gt_grid, self._gt_labels = grid, labels.reshape(-1)
+        self._gt_grid, self._gt_labels = grid, labels
 
-    def bind_trace(self, trace: GLVoxelTrace | None) -> None:
-        """Keep the map in ``trace`` from the next :meth:`reset` on a grid equal to the trace's (None: numpy)."""
+    def shared_trace_labels(self, raycast: RayCastConfig) -> TraceLabelSource | None:
+        if raycast != self.config.raycast:
+            logger.info("oracle mapper traces with its own ray-cast config: it stays in numpy")
+            return None
+        return self.config.label_source
+
+    def use_trace(self, trace: VoxelTrace | None) -> None:
+        """Read the map from ``trace`` from the next :meth:`reset` on a grid equal to the trace's (None: own trace)."""
         if trace is not None and (
             trace.spec.raycast != self.config.raycast or trace.spec.label_source != self.config.label_source
         ):
             raise ValueError(
-                "OracleMapper.bind_trace: the trace traces with another ray-cast config or label source "
+                "OracleMapper.use_trace: the trace traces with another ray-cast config or label source "
                 f"({trace.spec.label_source!r}, mapper: {self.config.label_source!r})"
             )
-        self.trace = trace
+        self._shared = trace
+
+    @property
+    def trace(self) -> VoxelTrace | None:
+        """The trace this episode's map lives in (the env's, or the mapper's own), None before :meth:`reset`."""
+        return self._state
 
     @property
     def traced(self) -> bool:
-        """Whether the state lives in the bound GL trace for this episode (decided at :meth:`reset`)."""
-        return self._traced and self.trace is not None
+        """Whether this episode's map is the env's trace (decided at :meth:`reset`)."""
+        return self._state is not None and self._state is self._shared
 
     # --- protocol -----------------------------------------------------------------------------
     def reset(self, scene_grid: VoxelGridSpec) -> None:
+        """Start an episode; the env resets its shared trace itself."""
         self._grid = scene_grid
-        self._traced = self.trace is not None and self.trace.spec.grid == scene_grid
-        if self.traced:
-            self.trace.reset()  # type: ignore[union-attr]
-            self._labels = np.zeros(0, dtype=np.uint8)
-            self._observed = np.zeros(0, dtype=bool)
-            return
-        self._labels = np.zeros(scene_grid.num_voxels, dtype=np.uint8)
-        self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
+        if self._shared is not None and self._shared.spec.grid == scene_grid:
+            self._state = self._shared
+        else:
+            self._state = self._own_trace(scene_grid)
 
     def update(self, frames: Sequence[Frame]) -> None:
         grid = self._require_grid("update")
-        if self.traced:
-            for frame in frames:
-                if frame.traced_by is not self.trace:
-                    if self.needs_labels and frame.labels is None:
-                        raise ValueError(
-                            "OracleMapper.update: frame has no label image (Frame.labels is None)"
-                        )
-                    self.trace.trace_images(frame.depth, frame.labels, frame.cam_to_world)  # type: ignore[union-attr]
+        if self.traced:  # the env traced these frames into the shared trace already
             return
-        if not self.needs_labels:
-            self._update_from_ground_truth(grid, frames)
-            return
-        for frame in frames:
-            if frame.labels is None:
-                raise ValueError(
-                    "OracleMapper.update: frame has no label image (Frame.labels is None); the oracle mapper "
-                    "needs the rendered labels (render modes must include 'labels')"
+        if self._state is None:
+            self._state = self._own_trace(grid)
+            if self._state is None:
+                raise RuntimeError(
+                    "OracleMapper(label_source='ground_truth'): call attach_ground_truth(scene_grid, labels) "
+                    "for the grid passed to reset() first"
                 )
-            fv = cast_frame_cached(
-                frame.depth, frame.intrinsics, frame.cam_to_world, grid, self.config.raycast
-            )
-            self._observed[fv.free_index] = True
-            labels = np.asarray(frame.labels).reshape(-1)[fv.hit_pixels]
-            ok = (fv.hit_index >= 0) & (labels != IGNORE) & (labels != EMPTY) & (labels < NUM_CLASSES)
-            self._observed[fv.hit_index[fv.hit_index >= 0]] = True
-            _assign_by_priority(self._labels, fv.hit_index[ok], labels[ok])
+        self._state.record_captured(frames)
 
     def labels(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         """``[X, Y, Z]`` uint8 class ids on ``region`` (default: the scene grid); 0 where nothing was hit.
@@ -164,16 +158,10 @@ class OracleMapper:
         env uses every step.
         """
         grid = self._require_grid("labels")
-        if self.traced:
-            state = self.trace.labels()  # type: ignore[union-attr]
-            return (
-                state if region is None or region == grid else self._sample(state.reshape(-1), region, EMPTY)
-            )
+        state = self._state.labels() if self._state is not None else _empty(grid, np.uint8)
         if region is None or region == grid:
-            view = self._labels.reshape(grid.shape)
-            view.flags.writeable = False
-            return view
-        return self._sample(self._labels, region, fill=EMPTY)
+            return state
+        return self._sample(state.reshape(-1), region, EMPTY)
 
     def occupancy(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         ids = self.labels(region)
@@ -181,51 +169,32 @@ class OracleMapper:
 
     def observed(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         grid = self._require_grid("observed")
-        if self.traced:
-            state = self.trace.observed()  # type: ignore[union-attr]
-            return (
-                state if region is None or region == grid else self._sample(state.reshape(-1), region, False)
-            )
+        state = self._state.observed() if self._state is not None else _empty(grid, np.bool_)
         if region is None or region == grid:
-            view = self._observed.reshape(grid.shape)
-            view.flags.writeable = False
-            return view
-        return self._sample(self._observed, region, fill=False)
+            return state
+        return self._sample(state.reshape(-1), region, False)
 
     def columns(self, band: slice) -> tuple[np.ndarray, np.ndarray] | None:
-        """``(occupied [X, Y], observed [X, Y])`` bool on the scene grid from the GL trace, or None.
-
-        ``occupied``: a voxel of the column within the layers ``band`` has a class; ``observed``: some
-        voxel of the column was observed. None (not traced, or another band): the caller projects
-        :meth:`labels` / :meth:`observed` itself.
-        """
-        if not self.traced or band != self.trace.spec.column_band:  # type: ignore[union-attr]
+        """The trace's column rasters when it keeps them for ``band`` (the GL trace), else None."""
+        if self._state is None or band != self._state.spec.column_band:
             return None
-        return self.trace.columns()  # type: ignore[union-attr]
+        return self._state.columns()
 
     def close(self) -> None:
-        self.trace = None
+        self._shared = None
+        self._state = None
         self._grid = None
-        self._labels = np.zeros(0, dtype=np.uint8)
-        self._observed = np.zeros(0, dtype=bool)
 
     # --- helpers ------------------------------------------------------------------------------
-    def _update_from_ground_truth(self, grid: VoxelGridSpec, frames: Sequence[Frame]) -> None:
-        if self._gt_labels is None or self._gt_grid != grid:
-            raise RuntimeError(
-                "OracleMapper(label_source='ground_truth'): call attach_ground_truth(scene_grid, labels) for the "
-                "grid passed to reset() first"
-            )
-        for frame in frames:
-            fv = cast_frame_cached(
-                frame.depth, frame.intrinsics, frame.cam_to_world, grid, self.config.raycast
-            )
-            self._observed[fv.free_index] = True
-            hit = fv.hit_index[fv.hit_index >= 0]
-            self._observed[hit] = True
-            labels = self._gt_labels[hit]
-            ok = (labels != EMPTY) & (labels < NUM_CLASSES)
-            _assign_by_priority(self._labels, hit[ok], labels[ok])
+    def _own_trace(self, grid: VoxelGridSpec) -> NumpyVoxelTrace | None:
+        """A numpy trace of the mapper's own on ``grid`` (None: the ground truth it needs is missing)."""
+        truth = None
+        if self.config.label_source == "ground_truth":
+            if self._gt_labels is None or self._gt_grid != grid:
+                return None
+            truth = self._gt_labels
+        spec = TraceSpec(grid, self.config.raycast, label_source=self.config.label_source, ground_truth=truth)
+        return NumpyVoxelTrace(spec)
 
     def _require_grid(self, what: str) -> VoxelGridSpec:
         if self._grid is None:
@@ -239,19 +208,26 @@ class OracleMapper:
         return out.astype(values.dtype).reshape(region.shape)
 
 
-def _assign_by_priority(
-    state: np.ndarray,  # [X*Y*Z] uint8 per-voxel class, 0 = none
-    index: np.ndarray,  # [N] int64 flat voxel index of each hit
-    labels: np.ndarray,  # [N] uint8 class of each hit (1..11)
-) -> None:
-    """Raise each hit voxel's class to the highest-priority one among its state and its hits.
+def _empty(grid: VoxelGridSpec, dtype: type) -> np.ndarray:
+    out = np.zeros(grid.shape, dtype=dtype)
+    out.flags.writeable = False
+    return out
 
-    Hits that outrank the voxel's class are sorted by rank (stable), so that each voxel's best hit is
-    written last: NumPy's fancy assignment with repeated indices keeps the last value (it walks the
-    index array in order for 1D assignments).
+
+def make_oracle_mapper(**kwargs: Any) -> OracleMapper:
+    """``make_mapper("oracle", **kwargs)``: an :class:`OracleMapper`, its arguments checked with clear errors.
+
+    Raises:
+        ValueError: Unknown or invalid keyword arguments (the message lists the valid ones).
     """
-    rank = _PRIORITY_RANK[labels]
-    up = rank > _PRIORITY_RANK[state[index]]
-    index, labels, rank = index[up], labels[up], rank[up]
-    order = np.argsort(rank, kind="stable")
-    state[index[order]] = labels[order]
+    raycast = sorted(f.name for f in dataclasses.fields(RayCastConfig))
+    unknown = sorted(set(kwargs) - {"config", "label_source", *raycast})
+    if unknown:
+        raise ValueError(
+            f"mapper='oracle': unknown mapper_kwargs {unknown}; valid keys are "
+            f"{['config', 'label_source', *raycast]} (RayCastConfig fields: {raycast})"
+        )
+    try:
+        return OracleMapper(**kwargs)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"mapper='oracle': invalid mapper_kwargs ({exc})") from exc

@@ -1,6 +1,6 @@
 """Per-step surround mappers for the driving env: the oracle and the depth back-projection baseline.
 
-Both implement the :class:`~gpocc_env.mappers.protocol.Mapper` protocol over the outdoor classes
+Both are :class:`~gpocc_env.mappers.base.MapperBase` mappers over the outdoor classes
 (17 channels: empty + SurroundOcc's 16). The map is that of the frames of the latest
 :meth:`~SurroundMapper.update`, the six synchronised surround views of one step: the per-frame
 setting of SurroundOcc's nuScenes protocol (paper, nuScenes experiments), which also keeps moving
@@ -26,9 +26,10 @@ import numpy as np
 
 from gpocc_env.core.classes import OUTDOOR_DYNAMIC_CLASSES, OUTDOOR_NUM_CLASSES, OutdoorClassId
 from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.protocol import Frame
-from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.voxels.trace import RayCastConfig, cast_frame
 
 SurroundLabelSource = Literal["image", "height"]
 
@@ -81,7 +82,7 @@ class SurroundMapperConfig:
             )
 
 
-class SurroundMapper:
+class SurroundMapper(MapperBase):
     """Back-projects the latest step's surround frames (see the module docstring)."""
 
     num_classes: int = OUTDOOR_NUM_CLASSES

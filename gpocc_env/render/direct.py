@@ -16,7 +16,7 @@ the merged colour batches itself:
 - per frame: one uniform, one ``glMultiDrawArrays`` per batch over the cells in view, one
   ``glReadPixels`` per attachment asked for.
   The projection flips y, so GL's first framebuffer row is the image's top row: the read-back is
-  already in image order and the attachments are in the layout :mod:`.voxel_trace` indexes;
+  already in image order and the attachments are in the layout :mod:`gpocc_env.voxels.trace.gl` indexes;
 - moving geometry (:meth:`DirectPass.set_dynamic`, the driving env's traffic): one more VAO,
   re-uploaded when it changes and drawn unculled after the static batches.
 
@@ -132,7 +132,9 @@ class DirectPass:
         self._renderbuffers: list[int] = []
         self.color_texture = 0  # RGBA8: rgb + class id in alpha, rows top-down
         self.depth_texture = 0  # R32F: z-depth, metres, 0 = no hit, rows top-down
-        self.bound_trace: object | None = None  # the voxel trace whose bindings are current (voxel_trace)
+        self.bound_trace: object | None = (
+            None  # the voxel trace whose bindings are current (gpocc_env.voxels.trace.gl)
+        )
         self._program = 0
         self._fbo = 0
         # set_dynamic's VAO, its 3 buffers and its corner count (moving actors), or None.

@@ -45,8 +45,9 @@ from gpocc_env.render.direct import DirectPass
 from gpocc_env.render.gl_context import abandon_offscreen, create_offscreen, release_offscreen
 from gpocc_env.render.gl_scene import build_color_scene, build_label_scene
 from gpocc_env.render.merge import MergedScene, merge_scene
-from gpocc_env.render.voxel_trace import GLVoxelTrace, TraceSpec
 from gpocc_env.scenes.scene import SemanticScene
+from gpocc_env.voxels.trace.gl import GLVoxelTrace
+from gpocc_env.voxels.trace.spec import TraceSpec
 
 logger = logging.getLogger(__name__)
 
@@ -134,7 +135,7 @@ class SceneRenderer:
         return self._merged
 
     def voxel_trace(self, spec: TraceSpec) -> GLVoxelTrace | None:
-        """A GL voxel trace in this process's direct pass (:mod:`.voxel_trace`), or None (and a warning).
+        """A GL voxel trace in this process's direct pass (:mod:`gpocc_env.voxels.trace.gl`), or None (and a warning).
 
         None when the direct path is not in use or the context has no compute shaders; the caller
         then traces in numpy. The trace is released with the renderer's contexts.

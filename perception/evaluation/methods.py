@@ -22,7 +22,7 @@ from gpocc_env.core.classes import NUM_CLASSES
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.oracle import OracleMapper
 from gpocc_env.mappers.protocol import Frame, Mapper
-from gpocc_env.mappers.raycast import flat_voxel_index
+from gpocc_env.voxels.trace.raycast import flat_voxel_index
 from perception.checkpoints import load_checkpoint
 from perception.evaluation.protocols import EvalFrame
 from perception.mapping import GPOccMapper, GPOccMapperConfig

@@ -14,11 +14,11 @@ from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.envs.config import CameraConfig, ExploreConfig, ObservationConfig
 from gpocc_env.envs.coverage import CoverageTracker
 from gpocc_env.envs.observations import TrajectoryRaster
-from gpocc_env.mappers.raycast import RayCastConfig
 from gpocc_env.scenes import SceneLoadError, load_scene_file
 from gpocc_env.scenes.scene import ScenePart, SemanticScene
 from gpocc_env.voxels.rasterize import surface_voxels
 from gpocc_env.voxels.scene_grid import scene_grid_spec
+from gpocc_env.voxels.trace import RayCastConfig
 from tests.gpocc_env.agent.fake_scenes import box_room
 from tests.gpocc_env.scenes.test_loaders import _scan_like, _write_ply
 
@@ -58,7 +58,7 @@ def test_grids_rasters_and_triangles_past_their_limits_are_refused_before_alloca
     room = box_room()
     grid = scene_grid_spec(room)
     with pytest.raises(ValueError, match=r"explored-area raster.*coverage_cell_m=0\.0001 m is too small"):
-        CoverageTracker(room, grid, 1e-4, 1.5, RayCastConfig())
+        CoverageTracker(room, grid, 1e-4, 1.5)
     with pytest.raises(ValueError, match=r"collision raster.*collision_cell=0\.0001 m is too small"):
         obstacle_raster(room, AgentConfig(collision_cell=1e-4))
     with pytest.raises(ValueError, match=r"trajectory raster.*map_cell_m=0\.0001 m is too small"):

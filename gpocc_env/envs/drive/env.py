@@ -10,6 +10,7 @@ import numpy as np
 from gymnasium import spaces
 
 from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.core.limits import MAX_OUTDOOR_SCENE_EXTENT_M
 from gpocc_env.envs.drive.collisions import CollisionChecker
@@ -18,8 +19,8 @@ from gpocc_env.envs.drive.rig import NUSCENES_RIG, camera_poses
 from gpocc_env.envs.drive.scenes import LoadedStreets, load_streets
 from gpocc_env.envs.drive.vehicle import EgoState, bicycle_step, pure_pursuit
 from gpocc_env.envs.drive.views import bev_from_labels, composite
-from gpocc_env.mappers.protocol import Frame, Mapper, occupancy_labels
-from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.mappers.registry import make_mapper
 from gpocc_env.metrics.occupancy import OccupancyMetrics
 from gpocc_env.render.config import RenderConfig
 from gpocc_env.render.renderer import SceneRenderer
@@ -148,8 +149,8 @@ class DriveEnv(gym.Env):
         self.config = config if config is not None else DriveConfig.from_kwargs(kwargs)
         self.render_mode = render_mode
         cfg = self.config
-        self.mapper: Mapper | None = self._make_mapper()
-        self._needs_labels = bool(getattr(self.mapper, "needs_labels", False))
+        self.mapper: MapperBase | None = self._make_mapper()
+        self._needs_labels = self.mapper is not None and self.mapper.needs_labels
         n, h, w = len(NUSCENES_RIG), cfg.camera.height, cfg.camera.width
         grid = cfg.ego_grid
         if cfg.vehicle.mode == "continuous":
@@ -299,7 +300,7 @@ class DriveEnv(gym.Env):
         if self.mapper is None:
             raise RuntimeError("DriveEnv.prediction: the env has no mapper")
         if self._pred is None:
-            self._pred = np.asarray(occupancy_labels(self.mapper, self.ego_grid()), dtype=np.uint8)
+            self._pred = np.asarray(self.mapper.labels(self.ego_grid()), dtype=np.uint8)
         return self._pred
 
     def bev(self) -> np.ndarray:
@@ -319,21 +320,16 @@ class DriveEnv(gym.Env):
         return 1 if self._ego.speed < 8.0 else 0
 
     # --- internals ----------------------------------------------------------------------------
-    def _make_mapper(self) -> Mapper | None:
+    def _make_mapper(self) -> MapperBase | None:
         spec, kwargs = self.config.mapper, dict(self.config.mapper_kwargs)
-        if spec is None:
-            if kwargs:
-                raise ValueError("DriveEnv: mapper_kwargs need a mapper")
-            return None
-        if spec == "oracle":
-            return SurroundOracleMapper(**kwargs)
-        if spec == "backprojection":
-            return DepthBackprojectionMapper(**kwargs)
-        if kwargs:
+        if spec is None and kwargs:
+            raise ValueError("DriveEnv: mapper_kwargs need a mapper")
+        if spec is not None and not isinstance(spec, str) and kwargs:
             raise ValueError("DriveEnv: mapper_kwargs need a mapper name, not an instance")
-        if not isinstance(spec, Mapper):
-            raise ValueError(f"DriveEnv: mapper {spec!r} does not implement the mapper protocol")
-        return spec
+        try:
+            return make_mapper(spec, family="street", **kwargs)
+        except ValueError as exc:
+            raise ValueError(f"DriveEnv: {exc}") from exc
 
     def _pick_route(self, loaded: LoadedStreets) -> Polyline:
         """A route whose start is clear of the traffic at t = 0 (at most 20 draws, then the last one)."""

@@ -21,11 +21,11 @@ import numpy as np
 
 from gpocc_env.core.classes import OutdoorClassId as C
 from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.raycast import flat_voxel_index
 from gpocc_env.scenes.procedural.primitives import Geom
 from gpocc_env.scenes.scene import PartKind
 from gpocc_env.scenes.streets.actors import ActorTemplate, points_in_actors
 from gpocc_env.voxels.rasterize import FACE_EPS, filled_voxels, surface_voxels
+from gpocc_env.voxels.trace.raycast import flat_voxel_index
 
 VOXEL_SIZE_M: float = 0.5
 LIDAR_HEIGHT_M: float = 1.84  # nuScenes LIDAR_TOP above the ground (calibrated_sensor, ~1.84 m)

@@ -13,6 +13,12 @@ from tests.gpocc_env.agent.fake_scenes import box_room
 from tests.gpocc_env.envs.conftest import small_kwargs
 
 
+def _coverage(env):
+    """The coverage of ``env``'s episode so far (its trace through its floor raster)."""
+    world = env.episode.world
+    return world.coverage.stats(world.trace)
+
+
 def _random_walk(env, n, seed=0):
     rng = np.random.default_rng(seed)
     for _ in range(n):
@@ -54,7 +60,7 @@ def test_agent_cannot_pass_through_walls():
             assert min(prev.y, pose.y) > 2.4
         collided_once |= info["collided"]
         prev = pose
-    assert collided_once and env.unwrapped._collisions > 0
+    assert collided_once and env.unwrapped.episode.collisions > 0
     env.close()
 
 
@@ -95,7 +101,7 @@ def test_ground_truth_label_oracle_skips_label_pass():
     env = ExploreEnv(**small_kwargs(info_metrics=True, mapper_kwargs={"label_source": "ground_truth"}))
     env.reset(seed=0)
     info = [step[4] for _, step in _random_walk(env, 20, seed=4)][-1]
-    assert env._frames[0].labels is None  # RGB and depth only
+    assert env.episode.frames[0].labels is None  # RGB and depth only
     assert info["iou"] > 0.95
     env.close()
 
@@ -128,7 +134,9 @@ def test_windowed_map_matches_full_projection():
     env.reset(seed=1)
     for _, (obs, *_rest) in _random_walk(env, 15, seed=6):
         grid = env.ground_truth.grid
-        occ, exp = obstacle_and_explored(occupancy_labels(env.mapper), env.mapper.observed(), env._band)
+        occ, exp = obstacle_and_explored(
+            occupancy_labels(env.mapper), env.mapper.observed(), env.episode.world.band
+        )
         ref = env._map_sampler.sample([occ, exp], grid.origin[:2], grid.voxel_size, env.agent_pose)
         assert np.array_equal(obs["map"][..., :2].transpose(2, 0, 1), ref)
     env.close()
@@ -160,7 +168,7 @@ def test_multiview_rig_and_continuous():
     single = ExploreEnv(**small_kwargs())
     single.reset(seed=0)
     # Four cameras observe at least as much as one at the same pose.
-    assert env.unwrapped._coverage.stats().observed_m3 > single._coverage.stats().observed_m3
+    assert _coverage(env.unwrapped).observed_m3 > _coverage(single).observed_m3
     env.close()
     single.close()
     cont = gym.make("GPOcc/ExploreContinuous-v0", **small_kwargs())
@@ -235,8 +243,10 @@ def test_gl_trace_backend_matches_the_numpy_backend(label_source):
     for backend, env in envs.items():
         env.reset(seed=3)
         runs[backend] = [step for _, step in _random_walk(env, 25, seed=5)]
-    assert envs["gl"]._trace is not None and envs["numpy"]._trace is None
-    assert envs["gl"].mapper.traced and not envs["numpy"].mapper.traced
+    # One trace per env, shared by coverage and the oracle: on the GL side, or the numpy twin.
+    assert envs["gl"].episode.world.trace.draw_trace is not None
+    assert envs["numpy"].episode.world.trace.draw_trace is None
+    assert all(env.mapper.traced and env.mapper.trace is env.episode.world.trace for env in envs.values())
     for (obs_g, rew_g, *_, info_g), (obs_n, rew_n, *_, info_n) in zip(runs["gl"], runs["numpy"], strict=True):
         assert info_g["explored_ratio"] == pytest.approx(info_n["explored_ratio"], abs=2e-3)
         assert info_g["observed_volume_m3"] == pytest.approx(info_n["observed_volume_m3"], rel=1e-3)
@@ -250,10 +260,10 @@ def test_gl_trace_backend_matches_the_numpy_backend(label_source):
 def test_gl_trace_is_released_with_the_scene():
     env = ExploreEnv(**small_kwargs())
     env.reset(seed=0)
-    trace = env._trace
-    assert trace is not None and env._coverage.trace is trace and env.mapper.trace is trace
+    trace = env.episode.world.trace
+    assert trace.draw_trace is trace and env.mapper.trace is trace and env.episode.world.mapper_shares_trace
     env.close()
-    assert env._trace is None and env.mapper.trace is None and trace._buffers == {}
+    assert env.episode is None and env.mapper.trace is None and trace._buffers == {}
 
 
 def test_a_closed_env_leaves_no_scene_alive_in_module_caches():

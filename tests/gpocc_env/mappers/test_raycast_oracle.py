@@ -137,8 +137,9 @@ def test_make_mapper(monkeypatch):
     from perception.mapping.gpocc_mapper import GPOccMapper
 
     assert isinstance(make_mapper("gpocc"), GPOccMapper)  # no checkpoint given: the bundled one
-    monkeypatch.setitem(sys.modules, "perception.mapping.gpocc_mapper", None)  # import now fails
-    with pytest.raises(ImportError, match="GPOccMapper"):
+    # The factory registered for "gpocc" (an entry point) is imported at the first make_mapper.
+    monkeypatch.setitem(sys.modules, "perception.mapping.lazy", None)  # import now fails
+    with pytest.raises(ImportError, match=r"make_mapper\('gpocc'\).*perception.mapping.lazy"):
         make_mapper("gpocc", checkpoint="x.pt")
 
 

@@ -82,7 +82,7 @@ def test_mapper_resizes_frames_and_uses_sensor_depth(tmp_path):
 
 
 def test_factory_builds_the_gpocc_mapper(tmp_path):
-    from gpocc_env.mappers.factory import make_mapper
+    from gpocc_env.mappers.registry import make_mapper
 
     torch.manual_seed(0)
     path = save_checkpoint(tmp_path / "m.pt", GPOccModel(preset("gpocc", **SMALL)))

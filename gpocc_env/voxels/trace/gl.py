@@ -1,9 +1,9 @@
-"""The voxel trace on the GL side: what a drawn frame observed, in one compute-shader dispatch.
+"""The frame trace on the GL side: what a drawn frame observed, in one compute-shader dispatch.
 
-The env's per-step perception work (the coverage tracker and the oracle mapper, :mod:`gpocc_env.
-mappers.raycast`) costs ~3 ms of numpy per 128 x 128 frame on this project's CPU, twice the frame's
+The env's per-step perception work (coverage and the oracle mapper, traced in numpy by
+:mod:`.reference`) costs ~3 ms of numpy per 128 x 128 frame on this project's CPU, twice the frame's
 draw. This module runs the same trace on Mesa's llvmpipe (JIT-compiled, SIMD, multi-threaded), on
-the depth and label textures the direct pass (:mod:`.direct`) has just drawn, so nothing is read
+the depth and label textures the direct pass (:mod:`gpocc_env.render.direct`) has just drawn, so nothing is read
 back for it: one invocation per pixel
 
 - back-projects the pixel's z-depth to a world point (0 = no hit: nothing), marks its scene-grid
@@ -15,7 +15,7 @@ back for it: one invocation per pixel
   stores ``rank << 8 | class`` runs only when a voxel's class goes up;
 - marks the explored-floor cell under the point when it lies in the coverage height band;
 - for every ``pixel_stride``-th pixel in u and v, walks the free-space samples of
-  :func:`~gpocc_env.mappers.raycast.cast_frame` (every ``free_step_m`` up to ``free_margin_m``
+  :func:`~gpocc_env.voxels.trace.raycast.cast_frame` (every ``free_step_m`` up to ``free_margin_m``
   before the hit) and marks them observed.
 
 Counters of newly observed voxels and newly explored floor cells are kept with atomics (a cell
@@ -23,27 +23,32 @@ counts on its 0 -> 1 transition), so coverage needs an 8-byte read per step; col
 (observed anywhere in the column; a class in the agent's height band) serve the ``map`` observation
 with a ``[X, Y]`` read. The 3D state is read back only on request (metrics, drawing).
 
-The numpy trace stays the reference: ``tests/gpocc_env/render/test_voxel_trace.py`` compares both on
-rendered frames.
+The numpy trace (:class:`~.reference.NumpyVoxelTrace`) stays the reference:
+``tests/gpocc_env/voxels/test_trace.py`` compares both on rendered frames.
 """
 
 from __future__ import annotations
 
 import ctypes
-from dataclasses import dataclass
-from typing import Literal
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from gpocc_env.core.camera import CameraIntrinsics
 from gpocc_env.core.classes import NUM_CLASSES
-from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.raycast import RayCastConfig
-from gpocc_env.render.direct import DirectPass
+from gpocc_env.core.frame import Frame
 from gpocc_env.voxels.priority import priority_rank
+from gpocc_env.voxels.trace.spec import TraceSpec
 
-TraceLabelSource = Literal["none", "image", "ground_truth"]
-_LABEL_SOURCE_CODE = {"none": 0, "image": 1, "ground_truth": 2}
+if TYPE_CHECKING:
+    from gpocc_env.render.direct import DirectPass
+
+_LABEL_SOURCE_CODE = {  # TraceSpec.label_source -> the shader's code
+    "none": 0,
+    "image": 1,
+    "ground_truth": 2,
+}
 _NON_FLOOR = 2  # explored raster: cells outside the floor start here, so their 0 -> 1 never counts
 _GROUP = 8  # local work-group size in u and v
 
@@ -147,49 +152,8 @@ void main() {
 """
 
 
-@dataclass(frozen=True, eq=False)
-class TraceSpec:
-    """What the trace records, on which grids.
-
-    Attributes:
-        grid: The world-aligned scene voxel grid.
-        raycast: Free-space stride, spacing and margin, hit snap (as the numpy trace).
-        floor_origin: ``[2]`` world xy of the explored-floor raster's minimum corner.
-        floor_cell: Cell of that raster, metres.
-        floor_mask: ``[NX, NY]`` bool, cells on the navigable floor (only these count as explored).
-        floor_band: ``(z_lo, z_hi)`` world heights of surface points that explore the floor cell below.
-        column_band: Voxel layers whose classes make a column an obstacle in the ``map`` observation.
-        label_source: ``"none"`` (coverage only), ``"image"`` (rendered labels) or ``"ground_truth"``.
-        ground_truth: ``[X, Y, Z]`` uint8 voxel classes, needed with ``label_source="ground_truth"``.
-    """
-
-    grid: VoxelGridSpec
-    raycast: RayCastConfig
-    floor_origin: np.ndarray
-    floor_cell: float
-    floor_mask: np.ndarray
-    floor_band: tuple[float, float]
-    column_band: slice
-    label_source: TraceLabelSource = "none"
-    ground_truth: np.ndarray | None = None
-
-    def __post_init__(self) -> None:
-        if not np.array_equal(self.grid.rotation, np.eye(3)):
-            raise ValueError("TraceSpec.grid must be world-aligned (the scene grid), got a rotated grid")
-        if self.label_source not in _LABEL_SOURCE_CODE:
-            raise ValueError(
-                f"TraceSpec.label_source must be one of {sorted(_LABEL_SOURCE_CODE)}, got {self.label_source!r}"
-            )
-        if self.label_source == "ground_truth" and (
-            self.ground_truth is None or self.ground_truth.shape != self.grid.shape
-        ):
-            raise ValueError("TraceSpec: label_source='ground_truth' needs ground_truth of the grid's shape")
-        if self.floor_mask.ndim != 2 or self.floor_mask.dtype != bool:
-            raise ValueError(f"TraceSpec.floor_mask must be a 2D bool array, got {self.floor_mask.dtype}")
-
-
 class GLVoxelTrace:
-    """The trace's GL state (storage buffers, counters, programs) in a :class:`DirectPass`'s context.
+    """:class:`~.spec.VoxelTrace` in GL: the trace's state (storage buffers, counters, programs) in a :class:`DirectPass`'s context.
 
     Args:
         direct: The pass whose attachments are traced (and whose context owns everything here).
@@ -203,6 +167,10 @@ class GLVoxelTrace:
     _BUFFERS = ("counts", "observed", "labels", "explored", "columns", "truth")
 
     def __init__(self, direct: DirectPass, intrinsics: CameraIntrinsics, spec: TraceSpec) -> None:
+        if not np.array_equal(spec.grid.rotation, np.eye(3)):
+            raise ValueError(
+                "GLVoxelTrace: the grid must be world-aligned (the scene grid), got a rotated grid"
+            )
         self.direct, self.intrinsics, self.spec = direct, intrinsics, spec
         self._programs: list[int] = []
         self._buffers: dict[str, int] = {}
@@ -289,6 +257,19 @@ class GLVoxelTrace:
         self._locations[program] = (loc("cam_rot"), loc("cam_pos"))
 
     # --- per episode / frame ------------------------------------------------------------------
+    @property
+    def draw_trace(self) -> GLVoxelTrace:
+        """This trace: frames drawn with ``SceneRenderer.render(trace=...)`` are traced right after the draw."""
+        return self
+
+    @property
+    def needs_label_images(self) -> bool:
+        """False: the label image is read on the GL side, from the attachment just drawn."""
+        return False
+
+    def record_captured(self, frames: Sequence[Frame]) -> None:
+        """Nothing to do: the env drew the frames with :attr:`draw_trace`, which traced them already."""
+
     def reset(self) -> None:
         """Forget everything observed (a new episode)."""
         from OpenGL import GL
@@ -348,10 +329,13 @@ class GLVoxelTrace:
         depth: np.ndarray,  # [H, W] float32 z-depth, metres, 0 = no hit
         labels: np.ndarray | None,  # [H, W] uint8 class ids (label_source="image")
         cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
+        intrinsics: CameraIntrinsics | None = None,
     ) -> None:
-        """Trace a frame given as arrays (uploaded into the pass's attachments first)."""
+        """Trace a frame given as arrays (uploaded into the pass's attachments first; the pass's camera)."""
         from OpenGL import GL
 
+        if intrinsics is not None and intrinsics != self.intrinsics:
+            raise ValueError("GLVoxelTrace.trace_images: the frame's camera is not the pass's")
         h, w = self.intrinsics.height, self.intrinsics.width
         depth = np.ascontiguousarray(depth, dtype=np.float32)
         if depth.shape != (h, w):

@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 import torch
 
-from gpocc_env.mappers.factory import make_mapper
-from gpocc_env.mappers.lazy_gpocc import LazyGPOccMapper
+from gpocc_env.mappers.registry import make_mapper
 from perception.checkpoints import save_checkpoint
 from perception.mapping import GPOccMapper
+from perception.mapping.lazy import LazyGPOccMapper
 from perception.models import GPOccModel, preset
 from tests.perception.mapping.rig import SCENE, SMALL, make_frames
 

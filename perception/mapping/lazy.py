@@ -1,4 +1,8 @@
-"""The learned mapper as the env builds it: the checkpoint is read in the process that first uses it.
+"""The learned mapper as the env builds it (``make_mapper("gpocc")``): the checkpoint is read in the process that first uses it.
+
+:func:`make_gpocc_mapper` is the factory this package registers for the name ``"gpocc"`` in the
+entry-point group ``gpocc_env.mappers`` (``pyproject.toml``; :mod:`gpocc_env.mappers.registry`).
+
 
 ``make_mapper("gpocc")`` runs in ``ExploreEnv.__init__``, which Gymnasium's ``AsyncVectorEnv`` calls
 once in the parent (a throw-away env for the spaces) and once in every worker. Building the model
@@ -21,8 +25,10 @@ from typing import Any
 
 import torch
 
-from gpocc_env.mappers.factory import forked_after_torch
-from perception.mapping.gpocc_mapper import GPOccMapper, GPOccMapperConfig
+from gpocc_env.core.forks import forked_after_torch
+from perception.checkpoints import default_checkpoint
+from perception.mapping.config import GPOccMapperConfig
+from perception.mapping.gpocc_mapper import GPOccMapper
 
 logger = logging.getLogger(__name__)
 
@@ -109,3 +115,18 @@ def check_gpocc_kwargs(kwargs: dict[str, Any]) -> None:
         torch.device(kwargs.get("device", "cpu"))
     except (TypeError, ValueError, RuntimeError) as exc:
         raise ValueError(f"mapper='gpocc': invalid mapper_kwargs ({exc})") from exc
+
+
+def make_gpocc_mapper(checkpoint: str | Path | None = None, **kwargs: Any) -> LazyGPOccMapper:
+    """``make_mapper("gpocc", **kwargs)``: a :class:`LazyGPOccMapper` of ``checkpoint``.
+
+    Args:
+        checkpoint: The checkpoint file; default the bundled one (:func:`perception.checkpoints.default_checkpoint`).
+        **kwargs: What :meth:`GPOccMapper.from_checkpoint` accepts besides the path; the checkpoint's
+            calibrated settings, such as its occupancy threshold, are the defaults.
+
+    Raises:
+        FileNotFoundError: ``checkpoint`` does not exist.
+        ValueError: Unknown or invalid keyword arguments.
+    """
+    return LazyGPOccMapper(default_checkpoint() if checkpoint is None else checkpoint, **kwargs)

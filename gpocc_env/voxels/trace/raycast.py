@@ -1,6 +1,8 @@
 """Which scene-grid voxels one depth frame observes: surface hits and the free space in front of them.
 
-Shared by the oracle mapper and the env's coverage tracker, so that "observed" means one thing.
+The reference of the env's frame trace: :class:`~gpocc_env.voxels.trace.reference.NumpyVoxelTrace`
+accumulates these per-frame results for coverage and the oracle mapper, so that "observed" means one
+thing; the GL tracer (:mod:`.gl`) runs the same trace in a compute shader.
 
 - Hits: every pixel with depth > 0 is back-projected (full resolution). A surface lying exactly on
   a voxel face (walls on round coordinates) belongs, as in the ground-truth voxelizer (``floor`` of
@@ -111,37 +113,6 @@ def _flatten(idx: np.ndarray, shape: tuple[int, int, int]) -> np.ndarray:  # idx
     flat = (i.astype(np.int64) * ny + j) * nz + k
     flat[~inside] = -1
     return flat
-
-
-_MEMO_SIZE = 8
-_memo: list[tuple[np.ndarray, np.ndarray, CameraIntrinsics, VoxelGridSpec, RayCastConfig, FrameVoxels]] = []
-
-
-def cast_frame_cached(
-    depth: np.ndarray,  # [H, W] float32 z-depth, metres, 0 = no hit
-    intrinsics: CameraIntrinsics,
-    cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
-    grid: VoxelGridSpec,
-    config: RayCastConfig,
-) -> FrameVoxels:
-    """:func:`cast_frame`, remembering the last few frames by the identity of their depth array.
-
-    The env traces each frame twice (coverage tracker, oracle mapper); this makes the second a lookup.
-    The depth array must not be modified in place between the calls (the env never does).
-    """
-    for d, pose, intr, g, cfg, result in _memo:
-        if (
-            d is depth
-            and intr == intrinsics
-            and cfg == config
-            and g == grid
-            and np.array_equal(pose, cam_to_world)
-        ):
-            return result
-    result = cast_frame(depth, intrinsics, cam_to_world, grid, config)
-    _memo.append((depth, np.array(cam_to_world, copy=True), intrinsics, grid, config, result))
-    del _memo[:-_MEMO_SIZE]
-    return result
 
 
 def cast_frame(

@@ -1,0 +1,93 @@
+"""Settings of the learned streaming mapper (:class:`~perception.mapping.gpocc_mapper.GPOccMapper`).
+
+Apart from the mapper so that the checkpoint module can check a checkpoint's calibrated
+``mapper_defaults`` (:mod:`perception.checkpoints`) without importing the mapper, which loads its
+model from a checkpoint.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from gpocc_env.core.config import check_known_keys
+from perception.memory import MemoryConfig
+from perception.splatting.fields import check_occupancy_threshold
+
+OccupancyFieldMode = Literal["incremental", "splat"]
+OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
+
+
+@dataclass(frozen=True)
+class GPOccMapperConfig:
+    """Attributes:
+    memory: Settings of the Gaussian memory (merge radius 0.02 m, 3 neighbours, gamma 0.1).
+    image_size: ``(height, width)`` the frames are resized to before the model (intrinsics scaled
+        alike), or None to use them as they come (each side must then suit the model: a
+        multiple of 4 * fusion_pool).
+    observed_margin: Metres behind the predicted surface still counted as observed.
+    anchors_per_ray: Gaussians kept per ray (each the moment merge of ``K / n`` consecutive
+        anchors; module docstring), or None for all K (the paper). Must divide K; needs the model's
+        Gaussians unpruned (``prune_tau`` 0), so that every ray has its K anchors.
+    cull_outside_grid: Drop the frame Gaussians that cannot reach the scene grid before fusion
+        (module docstring); False keeps every Gaussian, as the paper's memory does.
+    occupancy_field: ``"incremental"`` (default): the running field of the memory's changes,
+        ellipsoid cut-off; ``"splat"``: the reference, a from-scratch cube splat per query (module
+        docstring).
+    free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
+    carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
+    occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
+        a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
+        ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
+        labels_from_probabilities`; calibrated on the train split by
+        ``benchmarks/embodied_calibration.py``). :meth:`GPOccMapper.occupancy` is the same either way.
+    """
+
+    memory: MemoryConfig = field(default_factory=MemoryConfig)
+    image_size: tuple[int, int] | None = None
+    observed_margin: float = 0.08
+    anchors_per_ray: int | None = None
+    occupancy_field: OccupancyFieldMode = "incremental"
+    cull_outside_grid: bool = True
+    free_space_carving: bool = False
+    carving_margin: float = 0.24
+    occupancy_threshold: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.image_size is not None:
+            size = tuple(int(s) for s in self.image_size)
+            if len(size) != 2 or min(size) <= 0 or size[0] % 8 or size[1] % 8:
+                raise ValueError(
+                    f"GPOccMapperConfig.image_size must be (H, W), multiples of 8, got {self.image_size}"
+                )
+            object.__setattr__(self, "image_size", size)
+        if not isinstance(self.cull_outside_grid, bool):
+            raise ValueError(
+                f"GPOccMapperConfig.cull_outside_grid must be a bool, got {self.cull_outside_grid!r}"
+            )
+        if not isinstance(self.free_space_carving, bool):
+            raise ValueError(
+                f"GPOccMapperConfig.free_space_carving must be a bool, got {self.free_space_carving!r}"
+            )
+        if not self.carving_margin >= 0:
+            raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
+        check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
+        if self.observed_margin < 0:
+            raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
+        n = self.anchors_per_ray
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+            raise ValueError(f"GPOccMapperConfig.anchors_per_ray must be None or an int >= 1, got {n!r}")
+        if self.occupancy_field not in OCCUPANCY_FIELD_MODES:
+            raise ValueError(
+                f"GPOccMapperConfig.occupancy_field must be one of {OCCUPANCY_FIELD_MODES}, "
+                f"got {self.occupancy_field!r}"
+            )
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
+        """Build from a mapping; unknown keys are errors."""
+        check_known_keys(cls, d)
+        kwargs = dict(d)
+        if isinstance(kwargs.get("memory"), dict):
+            kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])
+        return cls(**kwargs)
