@@ -21,12 +21,14 @@ import numpy as np
 import gpocc_env  # noqa: F401  (registers the env ids)
 from gpocc_env.agent.config import StrictConfig
 from gpocc_env.core.config import is_int, is_number
+from gpocc_env.mappers.registry import mapper_names
+from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
-MapperChoice = Literal["oracle", "gpocc"]
+MapperChoice = str  # a name of gpocc_env.mappers.mapper_names() (the mapper registry)
 Split = Literal["train", "val", "test"]
-DEFAULT_GPOCC_CHECKPOINT = "assets/checkpoints/gpocc_pp.pt"
+DEFAULT_GPOCC_CHECKPOINT = DEFAULT_CHECKPOINT
 
 
 @dataclass(frozen=True)
@@ -66,8 +68,8 @@ class EnvSpec(StrictConfig):
         object.__setattr__(self, "observation_keys", tuple(self.observation_keys))
         if self.reward not in REWARD_PRESETS:
             raise ValueError(f"EnvSpec.reward must be one of {list(REWARD_PRESETS)}, got {self.reward!r}")
-        if self.mapper not in ("oracle", "gpocc"):
-            raise ValueError(f"EnvSpec.mapper must be 'oracle' or 'gpocc', got {self.mapper!r}")
+        if self.mapper not in mapper_names():
+            raise ValueError(f"EnvSpec.mapper must be one of {list(mapper_names())}, got {self.mapper!r}")
         if self.mapper == "gpocc" and not self.mapper_checkpoint:
             raise ValueError(
                 f"EnvSpec: mapper='gpocc' needs mapper_checkpoint (e.g. {DEFAULT_GPOCC_CHECKPOINT!r})"

@@ -40,6 +40,7 @@ from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
 from agents.sb3.config import TrainConfig
 from agents.sb3.train import train_policy
+from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RESULTS = Path(__file__).resolve().parent / "results"
 TRAIN_ARGS = "--total-timesteps 60000 --time-limit-s 3000 --n-envs 2 --output-dir runs/bench_ppo --seed 0 --eval-freq 10000 --checkpoint-freq 5000"
@@ -112,7 +113,7 @@ def main() -> None:
     p.add_argument("--first-scene", type=int, default=100, help="first val index (EvalCallback watches 0, 1)")
     p.add_argument("--steps", type=int, default=500)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--gpocc-checkpoint", type=Path, default=Path("assets/checkpoints/gpocc_pp.pt"))
+    p.add_argument("--gpocc-checkpoint", type=Path, default=Path(DEFAULT_CHECKPOINT))
     p.add_argument(
         "--gpocc-episodes",
         type=int,

@@ -82,12 +82,12 @@ def bench_ours(steps: int, size: int, scene: object, warmup: int, label_source: 
     t = time.perf_counter()
     for _ in range(steps):
         obs, _, term, trunc, _ = env.step(int(rng.integers(3)))
-        poses.append(base._frames[0].cam_to_world)
+        poses.append(base.episode.frames[0].cam_to_world)
         if term or trunc:
             env.reset()
     dt = time.perf_counter() - t
     # The renderer alone on the same poses, with the passes this oracle needs.
-    renderer = base._renderer
+    renderer = base.episode.world.renderer
     modes = ("rgb", "depth", "labels") if label_source == "image" else ("rgb", "depth")
     t = time.perf_counter()
     for pose in poses:

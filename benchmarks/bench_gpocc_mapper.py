@@ -99,9 +99,10 @@ def _instrument(env: Any, timer: StepTimer) -> None:
 
     base = env.unwrapped
     mapper = base.mapper
+    world = base.episode.world  # the scene's renderer and frame trace (gpocc_env/envs/episode.py)
     targets = [
-        (base._renderer, "render", "render"),
-        (base._coverage, "update", "coverage"),
+        (world.renderer, "render", "render"),
+        (world.trace, "record_captured", "coverage"),
         (mapper.model, "stream_step", "mapper/model"),
         (mapper.memory, "update", "mapper/memory"),
         (getattr(mapper, "field", None), "update", "mapper/field"),  # absent before the running field

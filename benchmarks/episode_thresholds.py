@@ -74,7 +74,7 @@ def main() -> None:
         collided = info["collided"]
         if step in score_at or step == args.steps:
             probs = torch.from_numpy(base.mapper.occupancy(None))
-            observed = base._coverage.observed_mask()  # the voxels ExploreEnv.metrics scores
+            observed = base.episode.world.trace.observed()  # the voxels ExploreEnv.metrics scores
             cells = []
             for tau in taus:
                 m = OccupancyMetrics()

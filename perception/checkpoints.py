@@ -27,7 +27,6 @@ from typing import Any
 
 import torch
 
-from assets import asset_path
 from gpocc_env.core.files import atomic_path
 from perception.mapping.config import GPOccMapperConfig
 from perception.models.config import GPOccConfig
@@ -38,19 +37,6 @@ logger = logging.getLogger(__name__)
 CHECKPOINT_FORMAT: str = "gpocc-env/gpocc-checkpoint"
 CHECKPOINT_FORMAT_VERSION: int = 1
 _REQUIRED_KEYS: tuple[str, ...] = ("format", "format_version", "package_version", "config", "state_dict")
-
-
-# The checkpoint ``mapper="gpocc"`` runs when none is given (README, "Measured figures"): the one place
-# that names it; CLIs and configs take their default from here.
-DEFAULT_CHECKPOINT_ASSET: tuple[str, str] = ("checkpoints", "gpocc_pp.pt")
-DEFAULT_CHECKPOINT: str = "assets/" + "/".join(
-    DEFAULT_CHECKPOINT_ASSET
-)  # as written in a repository checkout
-
-
-def default_checkpoint() -> Path:
-    """The bundled default checkpoint's path (found from an editable install and from a wheel alike)."""
-    return asset_path(*DEFAULT_CHECKPOINT_ASSET)
 
 
 class CheckpointError(RuntimeError):

@@ -225,7 +225,8 @@ def test_every_citation_exists(kind: str) -> None:
         ("perception.no_such_package.thing", "symbol", False),
         ("gpocc_env.core.grid.VOXEL_SIZE.real", "symbol", False),  # a constant has no members here
         ("ExploreEnv._capture", "member", True),
-        ("ExploreEnv._steps", "member", True),  # assigned in a method: self._steps = 0
+        ("ExploreEnv._world", "member", True),  # assigned in a method: self._world = None
+        ("Episode.steps", "member", True),  # a dataclass field
         ("ExploreEnv._no_such_thing", "member", False),
         ("NoSuchClass", "member", False),
         ("Frame.timestep", "member", True),

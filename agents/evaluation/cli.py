@@ -18,6 +18,8 @@ from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
 from gpocc_env.core.cli import add_debug_flag, run_cli
+from gpocc_env.mappers.registry import mapper_names
+from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 
 def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
@@ -27,8 +29,8 @@ def add_eval_arguments(p: argparse.ArgumentParser, output_dir: str) -> None:
     p.add_argument("--first-scene", type=int, default=0)
     p.add_argument("--episodes", type=int, default=3)
     p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--mapper", default="oracle", choices=["oracle", "gpocc"])
-    p.add_argument("--mapper-checkpoint", help="GPOcc++ checkpoint (default assets/checkpoints/gpocc_pp.pt)")
+    p.add_argument("--mapper", default="oracle", choices=mapper_names())
+    p.add_argument("--mapper-checkpoint", help=f"GPOcc++ checkpoint (default {DEFAULT_CHECKPOINT})")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--image-size", type=int, default=64)
     p.add_argument("--metric-every", type=int, default=50)

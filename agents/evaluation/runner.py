@@ -46,7 +46,7 @@ class EvalConfig(StrictConfig):
     episodes: Episodes per agent.
     steps: Steps per episode (Habitat exploration: 500).
     mapper: ``"oracle"`` or ``"gpocc"``.
-    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``assets/checkpoints/gpocc_pp.pt``.
+    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``perception.default_checkpoint.DEFAULT_CHECKPOINT``.
     seed: Seed of episode 0 (episode i uses ``seed + i``).
     image_size: Rendered image side, pixels (a PPO policy needs its training size).
     metric_every: Steps between IoU / mIoU samples (0: only at the end).

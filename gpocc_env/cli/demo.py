@@ -3,7 +3,7 @@
 ``python -m gpocc_env.cli.demo`` (or ``bash scripts/demo.sh``) walks a scripted agent (forward until
 blocked, then turn towards open space; the learned agents come with the agents package)
 through ``GPOcc/Explore-v0`` with the shipped GPOcc++ checkpoint as the mapper (``--mapper gpocc``,
-``assets/checkpoints/gpocc_pp.pt``; ``--mapper oracle`` for the exact one), shows a progress bar,
+the default checkpoint of ``make_mapper("gpocc")``; ``--mapper oracle`` for the exact one), shows a progress bar,
 prints the coverage and the mapper's IoU / mIoU against the ground truth, and writes to ``--out``
 (``outputs/demo``):
 

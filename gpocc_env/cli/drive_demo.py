@@ -22,7 +22,9 @@ from pathlib import Path
 
 import numpy as np
 
-DRIVE_MAPPERS: tuple[str, ...] = ("oracle", "backprojection")
+from gpocc_env.mappers.registry import mapper_names
+
+DRIVE_MAPPERS: tuple[str, ...] = mapper_names("street")
 
 
 def run_drive(args: argparse.Namespace) -> int:

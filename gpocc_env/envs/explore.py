@@ -140,7 +140,9 @@ class ExploreEnv(gym.Env):
       with ``mapper="gpocc"`` the scores of every step come from the running occupancy field;
       ``scene_options`` (and the reset option of that name) carry the scene loader's options, and a
       scene file that cannot be loaded raises ``SceneLoadError`` (missing, unreadable, unlabelled,
-      implausible) instead of a plain ``ValueError``.
+      implausible) instead of a plain ``ValueError``; reward and termination are a task object
+      (``task=``, ``task_kwargs=``; the default ``"explore"`` unchanged), with
+      ``GPOcc/ExploreCoverageTarget-v0`` for ``task="coverage_target"``.
     """
 
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 10}

@@ -103,10 +103,10 @@ class SceneSource:
         if key in self._cache:
             self._cache.move_to_end(key)
             return self._cache[key]
-        from gpocc_env.scenes import SceneLoadError
+        from gpocc_env.scenes import SceneLoadError, resolve_scene  # lazy: the loaders are heavy
 
         try:
-            scene = _resolve_scene(spec, options)
+            scene = resolve_scene(spec, options)
         except SceneLoadError:
             raise  # keeps its class and reason (missing, unreadable, unlabelled, implausible)
         except (FileNotFoundError, KeyError, ValueError) as err:
@@ -132,13 +132,6 @@ def check_scene_options(options: Mapping[str, Any] | None) -> dict[str, Any] | N
     from gpocc_env.scenes.loaders import SceneLoadOptions  # lazy: the loaders are heavy
 
     return SceneLoadOptions.from_dict(options).to_dict()
-
-
-def _resolve_scene(spec: str, options: Mapping[str, Any] | None = None) -> SemanticScene:
-    """``gpocc_env.scenes.resolve_scene`` (bundled name, file path or ``"split:index"``)."""
-    from gpocc_env.scenes import resolve_scene  # lazy: the generator and loaders are heavy
-
-    return resolve_scene(spec, options)
 
 
 # Keyed by id(scene); an entry holds only a weak reference to its scene and is dropped when the scene

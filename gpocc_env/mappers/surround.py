@@ -29,6 +29,7 @@ from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.base import MapperBase
+from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY, sample_yawed
 from gpocc_env.voxels.trace import RayCastConfig, cast_frame
 
 SurroundLabelSource = Literal["image", "height"]
@@ -36,17 +37,8 @@ SurroundLabelSource = Literal["image", "height"]
 _HIT_SNAP_M = 1e-3  # as RayCastConfig.hit_snap_m: a point on a voxel face goes to the voxel above it
 
 
-def sample_yawed(scene_grid: VoxelGridSpec, labels: np.ndarray, grid: VoxelGridSpec) -> np.ndarray:
-    """:func:`gpocc_env.scenes.streets.ground_truth.sample_yawed` (imported late: scenes import mappers)."""
-    from gpocc_env.scenes.streets.ground_truth import sample_yawed as sample
-
-    return sample(scene_grid, labels, grid)
-
-
 def _outdoor_rank() -> np.ndarray:
     """``[256]`` uint8 priority rank of each class id (uint8: numpy sorts 8-bit keys with a radix sort)."""
-    from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY
-
     rank = np.zeros(256, dtype=np.uint8)
     for r, c in enumerate(OUTDOOR_PRIORITY, start=1):
         rank[c] = r

@@ -26,7 +26,7 @@ from typing import Any
 import torch
 
 from gpocc_env.core.forks import forked_after_torch
-from perception.checkpoints import default_checkpoint
+from perception.default_checkpoint import default_checkpoint
 from perception.mapping.config import GPOccMapperConfig
 from perception.mapping.gpocc_mapper import GPOccMapper
 
@@ -121,7 +121,7 @@ def make_gpocc_mapper(checkpoint: str | Path | None = None, **kwargs: Any) -> La
     """``make_mapper("gpocc", **kwargs)``: a :class:`LazyGPOccMapper` of ``checkpoint``.
 
     Args:
-        checkpoint: The checkpoint file; default the bundled one (:func:`perception.checkpoints.default_checkpoint`).
+        checkpoint: The checkpoint file; default the bundled one (:func:`perception.default_checkpoint.default_checkpoint`).
         **kwargs: What :meth:`GPOccMapper.from_checkpoint` accepts besides the path; the checkpoint's
             calibrated settings, such as its occupancy threshold, are the defaults.
 

@@ -7,12 +7,12 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gpocc_env.core.config import check_known_keys, is_int
+from gpocc_env.mappers.registry import mapper_names
 from gpocc_env.scenes.procedural.splits import SPLITS
 from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.ground_truth import SMALL_SHAPE, SURROUNDOCC_SHAPE, EgoGridConfig
 
 DriveMode = Literal["continuous", "lane_follow"]
-DriveMapperName = Literal["oracle", "backprojection"]
 DRIVE_OBS_KEYS: tuple[str, ...] = (
     "images",
     "depths",
@@ -186,9 +186,10 @@ class DriveConfig:
             raise ValueError(
                 "DriveConfig: observation keys 'bev' / 'occupancy' need a mapper; set mapper='oracle' or drop them"
             )
-        if isinstance(self.mapper, str) and self.mapper not in ("oracle", "backprojection"):
+        if isinstance(self.mapper, str) and self.mapper not in mapper_names("street"):
             raise ValueError(
-                f"DriveConfig.mapper must be 'oracle', 'backprojection', None or a mapper object, got {self.mapper!r}"
+                f"DriveConfig.mapper must be one of {list(mapper_names('street'))}, None or a mapper object, "
+                f"got {self.mapper!r}"
             )
         grid = self.ego_grid
         if isinstance(grid, str):

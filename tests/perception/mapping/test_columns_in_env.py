@@ -28,7 +28,9 @@ def test_map_observation_is_the_same_with_and_without_the_columns_hook(tmp_path)
     torch.manual_seed(0)
     path = str(save_checkpoint(tmp_path / "m.pt", GPOccModel(preset("gpocc_pp", **SMALL))))
     fast, slow = _env(path), _env(path)
-    slow.unwrapped.mapper.columns = None  # the env then falls back to labels() / observed() on the 3D grid
+    slow.unwrapped.mapper.columns = lambda band: (
+        None
+    )  # the base default: the env projects labels() / observed()
     try:
         obs_f, _ = fast.reset(seed=3)
         obs_s, _ = slow.reset(seed=3)

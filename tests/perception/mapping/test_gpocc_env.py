@@ -81,7 +81,9 @@ def test_seeded_episodes_are_identical_and_scores_match_a_fresh_count(checkpoint
                 obs, reward, _, _, info = env.step(int(rng.integers(env.action_space.n)))
                 trace.append((obs, reward, info))
                 fresh = OccupancyMetrics()
-                fresh.update(base.mapper.labels(), base.ground_truth.labels, base._coverage.observed_mask())
+                fresh.update(
+                    base.mapper.labels(), base.ground_truth.labels, base.episode.world.trace.observed()
+                )
                 assert info["iou"] == pytest.approx(fresh.iou(), nan_ok=True)
                 assert info["miou"] == pytest.approx(fresh.miou(), nan_ok=True)
             runs.append(trace)
