@@ -8,6 +8,9 @@ and after it and comparing every observation, reward and info value exactly::
     .venv/bin/python benchmarks/seeded_episode.py record --mapper oracle --steps 50 --out after_oracle.npz
     .venv/bin/python benchmarks/seeded_episode.py compare before_oracle.npz after_oracle.npz
 
+``--env GPOcc/Drive-v0`` records the driving env; ``--trace-backend numpy`` the exploration env's
+numpy frame trace.
+
 ``record`` resets with ``--seed`` and steps with actions drawn from ``numpy.random.default_rng(seed)``
 (the same actions whatever the code under test), ``info_metrics=True`` (IoU / mIoU every step) and
 every observation key the mapper offers. ``compare`` prints the number of arrays that differ and the
@@ -26,7 +29,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np
 
 
-def record(env_id: str, mapper: str, steps: int, seed: int, out: str) -> None:
+def record(
+    env_id: str, mapper: str, steps: int, seed: int, out: str, trace_backend: str | None = None
+) -> None:
     """Run one seeded episode and save every observation, reward and info number to ``out`` (npz)."""
     import gymnasium as gym
     import torch
@@ -37,6 +42,8 @@ def record(env_id: str, mapper: str, steps: int, seed: int, out: str) -> None:
     kwargs: dict = {"mapper": mapper, "info_metrics": True}
     if env_id.startswith("GPOcc/Explore"):
         kwargs["observation"] = {"keys": ("rgb", "depth", "pose", "map", "occupancy", "coverage")}
+        if trace_backend is not None:
+            kwargs["trace_backend"] = trace_backend
     env = gym.make(env_id, **kwargs)
     rng = np.random.default_rng(seed)
     arrays: dict[str, np.ndarray] = {}
@@ -102,12 +109,15 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--steps", type=int, default=50)
     r.add_argument("--seed", type=int, default=0)
     r.add_argument("--out", required=True)
+    r.add_argument(
+        "--trace-backend", choices=("gl", "numpy"), help="ExploreConfig.trace_backend (default: the env's)"
+    )
     c = sub.add_parser("compare")
     c.add_argument("a")
     c.add_argument("b")
     args = p.parse_args(argv)
     if args.command == "record":
-        record(args.env, args.mapper, args.steps, args.seed, args.out)
+        record(args.env, args.mapper, args.steps, args.seed, args.out, args.trace_backend)
         return 0
     return compare(args.a, args.b)
 
