@@ -78,3 +78,45 @@ def test_gpocc_env_never_names_the_perception_package():
                 names = [node.module]
             offenders += [f"{path.relative_to(ROOT)}: {n}" for n in names if n.split(".")[0] == "perception"]
     assert offenders == []
+
+
+def _imported_modules(package: str) -> dict[str, set[str]]:
+    """``file -> modules it imports`` for every file of ``package`` (all imports, TYPE_CHECKING ones too)."""
+    out = {}
+    for path in sorted((ROOT / package).rglob("*.py")):
+        names = set()
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names.update(a.name for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names.add(node.module)
+        out[str(path.relative_to(ROOT))] = names
+    return out
+
+
+def test_render_and_mappers_share_the_trace_module_without_importing_each_other():
+    render = {
+        f: n for f, n in _imported_modules("gpocc_env/render").items() if any("mappers" in m for m in n)
+    }
+    mappers = {
+        f: n for f, n in _imported_modules("gpocc_env/mappers").items() if any(".render" in m for m in n)
+    }
+    assert render == {} and mappers == {}
+
+
+def test_the_envs_call_the_mapper_hooks_without_probing():
+    """No ``getattr(<mapper>, ...)`` nor ``isinstance(<mapper>, <a mapper class>)`` in the envs."""
+    probes = []
+    for path in sorted((ROOT / "gpocc_env" / "envs").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.args:
+                first = ast.unparse(node.args[0])
+                if node.func.id in ("getattr", "hasattr") and "mapper" in first:
+                    probes.append(f"{path.name}: {ast.unparse(node)}")
+                if (
+                    node.func.id == "isinstance"
+                    and "mapper" in first
+                    and "Mapper" in ast.unparse(node.args[1])
+                ):
+                    probes.append(f"{path.name}: {ast.unparse(node)}")
+    assert probes == []
