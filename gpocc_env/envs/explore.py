@@ -320,7 +320,7 @@ class ExploreEnv(gym.Env):
             cfg.raycast, band, source or "none", gt.labels if source == "ground_truth" else None
         )
         gl = renderer.voxel_trace(spec) if cfg.trace_backend == "gl" else None
-        trace = gl if gl is not None else NumpyVoxelTrace(spec, renderer.intrinsics)
+        trace = gl if gl is not None else NumpyVoxelTrace(spec)
         if self.mapper is not None:
             self.mapper.use_trace(trace if source is not None else None)
         logger.info("scene %s: grid %s, %.1f m^2 navigable", scene.name, gt.grid.shape, nav.navigable_area_m2)

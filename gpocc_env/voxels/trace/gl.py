@@ -270,6 +270,12 @@ class GLVoxelTrace:
     def record_captured(self, frames: Sequence[Frame]) -> None:
         """Nothing to do: the env drew the frames with :attr:`draw_trace`, which traced them already."""
 
+    def trace_frame(self, frame: Frame) -> None:
+        """Upload and trace a frame drawn elsewhere (it must have the pass's camera)."""
+        if frame.intrinsics != self.intrinsics:
+            raise ValueError("GLVoxelTrace.trace_frame: the frame's camera is not the pass's")
+        self.trace_images(frame.depth, frame.labels, frame.cam_to_world)
+
     def reset(self) -> None:
         """Forget everything observed (a new episode)."""
         from OpenGL import GL
@@ -329,13 +335,10 @@ class GLVoxelTrace:
         depth: np.ndarray,  # [H, W] float32 z-depth, metres, 0 = no hit
         labels: np.ndarray | None,  # [H, W] uint8 class ids (label_source="image")
         cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
-        intrinsics: CameraIntrinsics | None = None,
     ) -> None:
-        """Trace a frame given as arrays (uploaded into the pass's attachments first; the pass's camera)."""
+        """Trace a frame given as arrays (uploaded into the pass's attachments first)."""
         from OpenGL import GL
 
-        if intrinsics is not None and intrinsics != self.intrinsics:
-            raise ValueError("GLVoxelTrace.trace_images: the frame's camera is not the pass's")
         h, w = self.intrinsics.height, self.intrinsics.width
         depth = np.ascontiguousarray(depth, dtype=np.float32)
         if depth.shape != (h, w):

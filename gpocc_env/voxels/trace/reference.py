@@ -13,7 +13,6 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from gpocc_env.core.camera import CameraIntrinsics
 from gpocc_env.core.classes import EMPTY, IGNORE, NUM_CLASSES
 from gpocc_env.core.frame import Frame
 from gpocc_env.voxels.priority import priority_rank
@@ -29,13 +28,12 @@ class NumpyVoxelTrace:
 
     Args:
         spec: What to record.
-        intrinsics: The default camera of :meth:`trace_images` (frames carry their own).
     """
 
     draw_trace = None  # nothing is traced at draw time: record_captured traces the arrays
 
-    def __init__(self, spec: TraceSpec, intrinsics: CameraIntrinsics | None = None) -> None:
-        self.spec, self.intrinsics = spec, intrinsics
+    def __init__(self, spec: TraceSpec) -> None:
+        self.spec = spec
         grid = spec.grid
         self._observed = np.zeros(grid.num_voxels, dtype=bool)  # [X*Y*Z]
         self._labels = np.zeros(grid.num_voxels if spec.label_source != "none" else 0, dtype=np.uint8)
@@ -60,25 +58,19 @@ class NumpyVoxelTrace:
 
     def record_captured(self, frames: Sequence[Frame]) -> None:
         for frame in frames:
-            self.trace_images(frame.depth, frame.labels, frame.cam_to_world, frame.intrinsics)
+            self.trace_frame(frame)
 
-    def trace_images(
-        self,
-        depth: np.ndarray,  # [H, W] float32 z-depth, metres, 0 = no hit
-        labels: np.ndarray | None,  # [H, W] uint8 class ids (label_source="image")
-        cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
-        intrinsics: CameraIntrinsics | None = None,
-    ) -> None:
+    def trace_frame(self, frame: Frame) -> None:
+        labels = frame.labels
         spec = self.spec
         if spec.label_source == "image" and labels is None:
             raise ValueError(
-                "NumpyVoxelTrace.trace_images: frame has no label image (Frame.labels is None); the "
+                "NumpyVoxelTrace.trace_frame: frame has no label image (Frame.labels is None); the "
                 "oracle mapper needs the rendered labels (render modes must include 'labels')"
             )
-        intr = intrinsics or self.intrinsics
-        if intr is None:
-            raise ValueError("NumpyVoxelTrace.trace_images: no intrinsics (pass the frame's camera)")
-        fv = self.last_frame = cast_frame(depth, intr, cam_to_world, spec.grid, spec.raycast)
+        fv = self.last_frame = cast_frame(
+            frame.depth, frame.intrinsics, frame.cam_to_world, spec.grid, spec.raycast
+        )
         self._observed[fv.free_index] = True
         inside = fv.hit_index >= 0
         self._observed[fv.hit_index[inside]] = True

@@ -17,7 +17,6 @@ from typing import TYPE_CHECKING, Literal, Protocol
 
 import numpy as np
 
-from gpocc_env.core.camera import CameraIntrinsics
 from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.voxels.trace.raycast import RayCastConfig
@@ -93,14 +92,8 @@ class VoxelTrace(Protocol):
         """Forget everything observed (a new episode)."""
         ...
 
-    def trace_images(
-        self,
-        depth: np.ndarray,  # [H, W] float32 z-depth, metres, 0 = no hit
-        labels: np.ndarray | None,  # [H, W] uint8 class ids (label_source="image")
-        cam_to_world: np.ndarray,  # [4, 4] OpenCV camera to world
-        intrinsics: CameraIntrinsics | None = None,
-    ) -> None:
-        """Trace one frame given as arrays (``intrinsics``: the frame's camera, default the trace's)."""
+    def trace_frame(self, frame: Frame) -> None:
+        """Trace one frame (its depth, its labels with ``label_source="image"``, its pose and camera)."""
         ...
 
     def record_captured(self, frames: Sequence[Frame]) -> None:

@@ -59,7 +59,7 @@ def _run(setup, label_source: str, upload: bool = False):
     renderer = SceneRenderer(scene)
     trace = renderer.voxel_trace(spec)
     assert trace is not None, "the GL voxel trace needs GL 4.3 (llvmpipe has 4.5)"
-    reference = NumpyVoxelTrace(spec, renderer.intrinsics)
+    reference = NumpyVoxelTrace(spec)
     oracle = OracleMapper(label_source="image" if label_source == "none" else label_source)
     if label_source == "ground_truth":
         oracle.attach_ground_truth(occ.grid, occ.labels)
