@@ -36,10 +36,11 @@ import numpy as np
 import torch
 
 from agents.evaluation.report import markdown_report, plot_curves
-from agents.evaluation.runner import EvalConfig, EvalResults, run_scripted_eval
+from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
-from agents.sb3.config import TrainConfig
+from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
+from gpocc_env.core.config_flags import add_config_flags
 from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RESULTS = Path(__file__).resolve().parent / "results"
@@ -83,7 +84,7 @@ def _training_section(model: Path) -> list[str]:
             f"{s['n_envs']} workers, `nice -n 10` on a CPU shared with other jobs)."
         )
     if config_path.is_file():
-        c = TrainConfig.load_json(config_path)
+        c = PolicyTrainConfig.load_json(config_path)
         e = c.env
         out.append(
             f"- Observations {list(e.observation_keys)}, {e.image_size} px, reward `{e.reward}` "
@@ -106,13 +107,14 @@ def main() -> None:
         default=Path("runs/bench_ppo/policy.pt"),
         help="the policy: policy.pt (weights only) or, with --trust-pickle, an SB3 model.zip",
     )
-    p.add_argument("--trust-pickle", action="store_true", help=TRUST_PICKLE_HELP)
     p.add_argument("--train", action="store_true", help="train the PPO policy first (the command above)")
-    p.add_argument("--episodes", type=int, default=4)
-    p.add_argument("--scenes", type=int, default=4)
-    p.add_argument("--first-scene", type=int, default=100, help="first val index (EvalCallback watches 0, 1)")
-    p.add_argument("--steps", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
+    add_config_flags(
+        p,
+        PolicyEvalConfig,
+        only=("trust_pickle", "episodes", "scenes", "first_scene", "steps", "seed"),
+        defaults={"episodes": 4, "scenes": 4, "first_scene": 100},
+        help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
+    )
     p.add_argument("--gpocc-checkpoint", type=Path, default=Path(DEFAULT_CHECKPOINT))
     p.add_argument(
         "--gpocc-episodes",
@@ -140,7 +142,7 @@ def main() -> None:
     ppo = f"ppo={args.model}"
     t0 = time.perf_counter()
     oracle = run_scripted_eval(
-        ["random", "forward_turn", "frontier", ppo], EvalConfig(mapper="oracle", **base)
+        ["random", "forward_turn", "frontier", ppo], PolicyEvalConfig(mapper="oracle", **base)
     )
     oracle_s = time.perf_counter() - t0
     plot_curves(oracle, args.output.with_name("agents_oracle.png"))
@@ -198,7 +200,7 @@ def main() -> None:
         t0 = time.perf_counter()
         gp = run_scripted_eval(
             ["frontier", ppo],
-            EvalConfig(mapper="gpocc", mapper_checkpoint=str(args.gpocc_checkpoint), **g_base),
+            PolicyEvalConfig(mapper="gpocc", mapper_checkpoint=str(args.gpocc_checkpoint), **g_base),
         )
         plot_curves(gp, args.output.with_name("agents_gpocc.png"))
         lines += [

@@ -293,7 +293,7 @@ class ExploreEnv(gym.Env):
     # --- scene setup --------------------------------------------------------------------------
     def _setup_scene(self, scene: SemanticScene) -> SceneState:
         """Per-scene state: ground truth, navigation grid, renderer, coverage raster, the frame trace."""
-        from gpocc_env.render import RenderConfig, SceneRenderer  # lazy: pyrender / OpenGL
+        from gpocc_env.render import SceneRenderer  # lazy: pyrender / OpenGL
 
         cfg = self.config
         # The navigation grid and the voxel ground truth are independent numpy work of seconds on a
@@ -302,13 +302,7 @@ class ExploreEnv(gym.Env):
             nav_job = pool.submit(navigation_grid, scene, cfg.agent)
             gt = scene_ground_truth(scene, cfg.voxel_size)
             nav = nav_job.result()
-        cam = cfg.camera
-        renderer = SceneRenderer(
-            scene,
-            RenderConfig(
-                width=cam.width, height=cam.height, hfov_deg=cam.hfov_deg, znear=cam.znear, zfar=cam.zfar
-            ),
-        )
+        renderer = SceneRenderer(scene, cfg.camera)  # the rig is the renderer's config
         coverage = CoverageTracker(scene, gt.grid, cfg.coverage_cell_m, cfg.agent.height)
         band = z_band_slice(gt.grid, scene.floor_z + cfg.agent.step_height, scene.floor_z + cfg.agent.height)
         # One trace per frame for coverage and, when it traces with the env's settings, the mapper.

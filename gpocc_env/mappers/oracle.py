@@ -33,6 +33,7 @@ from typing import Any, Literal
 import numpy as np
 
 from gpocc_env.core.classes import EMPTY, NUM_CLASSES
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.mappers.base import MapperBase
@@ -49,7 +50,7 @@ logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class OracleMapperConfig:
+class OracleMapperConfig(StrictConfig):
     """Attributes:
     raycast: How densely each frame is traced (free-space stride and spacing).
     label_source: ``"image"`` (the rendered label image, default) or ``"ground_truth"`` (the voxel labels).

@@ -8,9 +8,9 @@ model from a checkpoint.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Literal
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from perception.memory import MemoryConfig
 from perception.splatting.fields import check_occupancy_threshold
 
@@ -19,7 +19,7 @@ OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
 
 
 @dataclass(frozen=True)
-class GPOccMapperConfig:
+class GPOccMapperConfig(StrictConfig):
     """Attributes:
     memory: Settings of the Gaussian memory (merge radius 0.02 m, 3 neighbours, gamma 0.1).
     image_size: ``(height, width)`` the frames are resized to before the model (intrinsics scaled
@@ -36,6 +36,10 @@ class GPOccMapperConfig:
         docstring).
     free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
     carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
+    splat_radius_sigmas: The cut-off ``m`` (sigmas) of the mapper's splat - running field, culling
+        and the region queries - or None for the model's own (``SplatConfig.radius_sigmas``, 3 as
+        in GaussianFormer-2). A smaller ``m`` keeps ``(m / 3)^3`` of the pairs; the pairs it drops
+        have ``g < exp(-m^2 / 2)``.
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
         a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
         ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
@@ -51,6 +55,7 @@ class GPOccMapperConfig:
     cull_outside_grid: bool = True
     free_space_carving: bool = False
     carving_margin: float = 0.24
+    splat_radius_sigmas: float | None = None
     occupancy_threshold: float | None = None
 
     def __post_init__(self) -> None:
@@ -72,6 +77,11 @@ class GPOccMapperConfig:
         if not self.carving_margin >= 0:
             raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
         check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
+        m = self.splat_radius_sigmas
+        if m is not None and (isinstance(m, bool) or not isinstance(m, int | float) or not 1.0 <= m <= 5.0):
+            raise ValueError(
+                f"GPOccMapperConfig.splat_radius_sigmas must be None or a number of sigmas in [1, 5], got {m!r}"
+            )
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         n = self.anchors_per_ray
@@ -82,12 +92,3 @@ class GPOccMapperConfig:
                 f"GPOccMapperConfig.occupancy_field must be one of {OCCUPANCY_FIELD_MODES}, "
                 f"got {self.occupancy_field!r}"
             )
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
-        """Build from a mapping; unknown keys are errors."""
-        check_known_keys(cls, d)
-        kwargs = dict(d)
-        if isinstance(kwargs.get("memory"), dict):
-            kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])
-        return cls(**kwargs)
