@@ -37,7 +37,7 @@ def test_render_fields_of_the_rig_reach_the_renderer():
         env = ExploreEnv(**kw)
         try:
             obs, _ = env.reset(seed=0)
-            assert env._renderer.config is env.config.camera  # handed over as it is
+            assert env.episode.world.renderer.config is env.config.camera  # handed over as it is
             images.append(obs["rgb"].astype(np.float64))
         finally:
             env.close()
