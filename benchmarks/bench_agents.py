@@ -41,6 +41,7 @@ from agents.sb3 import TRUST_PICKLE_HELP
 from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.train import train_policy
 from gpocc_env.core.config_flags import add_config_flags
+from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RESULTS = Path(__file__).resolve().parent / "results"
 TRAIN_ARGS = "--total-timesteps 60000 --time-limit-s 3000 --n-envs 2 --output-dir runs/bench_ppo --seed 0 --eval-freq 10000 --checkpoint-freq 5000"
@@ -114,7 +115,7 @@ def main() -> None:
         defaults={"episodes": 4, "scenes": 4, "first_scene": 100},
         help_overrides={"trust_pickle": TRUST_PICKLE_HELP},
     )
-    p.add_argument("--gpocc-checkpoint", type=Path, default=Path("assets/checkpoints/gpocc_pp_rgbd.pt"))
+    p.add_argument("--gpocc-checkpoint", type=Path, default=Path(DEFAULT_CHECKPOINT))
     p.add_argument(
         "--gpocc-episodes",
         type=int,

@@ -30,6 +30,7 @@ from agents.env_factory import (
 from agents.scripted.base import ScriptedAgent
 from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
+from gpocc_env.mappers.registry import mapper_names
 
 logger = logging.getLogger(__name__)
 
@@ -44,8 +45,8 @@ class PolicyEvalConfig(StrictConfig):
     first_scene: First split index of the pool.
     episodes: Episodes per agent.
     steps: Steps per episode (Habitat exploration: 500).
-    mapper: ``"oracle"`` or ``"gpocc"``.
-    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``assets/checkpoints/gpocc_pp_rgbd.pt``.
+    mapper: A name of ``gpocc_env.mappers.mapper_names()`` (``"oracle"``, ``"gpocc"``).
+    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``perception.default_checkpoint.DEFAULT_CHECKPOINT``.
     seed: Seed of episode 0 (episode i uses ``seed + i``).
     image_size: Rendered image side, pixels (a PPO policy needs its training size).
     metric_every: Steps between IoU / mIoU samples (0: only at the end).
@@ -80,6 +81,10 @@ class PolicyEvalConfig(StrictConfig):
             v = getattr(self, name)
             if not (is_int(v) and v >= 0):
                 raise ValueError(f"PolicyEvalConfig.{name} must be an int >= 0, got {v!r}")
+        if self.mapper not in mapper_names():
+            raise ValueError(
+                f"PolicyEvalConfig.mapper must be one of {list(mapper_names())}, got {self.mapper!r}"
+            )
         if self.mapper == "gpocc" and self.mapper_checkpoint is None:
             object.__setattr__(self, "mapper_checkpoint", DEFAULT_GPOCC_CHECKPOINT)
         if self.mapper == "gpocc" and not Path(self.mapper_checkpoint).is_file():  # type: ignore[arg-type]

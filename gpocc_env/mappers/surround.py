@@ -1,6 +1,6 @@
 """Per-step surround mappers for the driving env: the oracle and the depth back-projection baseline.
 
-Both implement the :class:`~gpocc_env.mappers.protocol.Mapper` protocol over the outdoor classes
+Both are :class:`~gpocc_env.mappers.base.MapperBase` mappers over the outdoor classes
 (17 channels: empty + SurroundOcc's 16). The map is that of the frames of the latest
 :meth:`~SurroundMapper.update`, the six synchronised surround views of one step: the per-frame
 setting of SurroundOcc's nuScenes protocol (paper, nuScenes experiments), which also keeps moving
@@ -26,26 +26,19 @@ import numpy as np
 
 from gpocc_env.core.classes import OUTDOOR_DYNAMIC_CLASSES, OUTDOOR_NUM_CLASSES, OutdoorClassId
 from gpocc_env.core.config import StrictConfig
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.protocol import Frame
-from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY, sample_yawed
+from gpocc_env.voxels.trace import RayCastConfig, cast_frame
 
 SurroundLabelSource = Literal["image", "height"]
 
 _HIT_SNAP_M = 1e-3  # as RayCastConfig.hit_snap_m: a point on a voxel face goes to the voxel above it
 
 
-def sample_yawed(scene_grid: VoxelGridSpec, labels: np.ndarray, grid: VoxelGridSpec) -> np.ndarray:
-    """:func:`gpocc_env.scenes.streets.ground_truth.sample_yawed` (imported late: scenes import mappers)."""
-    from gpocc_env.scenes.streets.ground_truth import sample_yawed as sample
-
-    return sample(scene_grid, labels, grid)
-
-
 def _outdoor_rank() -> np.ndarray:
     """``[256]`` uint8 priority rank of each class id (uint8: numpy sorts 8-bit keys with a radix sort)."""
-    from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY
-
     rank = np.zeros(256, dtype=np.uint8)
     for r, c in enumerate(OUTDOOR_PRIORITY, start=1):
         rank[c] = r
@@ -81,7 +74,7 @@ class SurroundMapperConfig(StrictConfig):
             )
 
 
-class SurroundMapper:
+class SurroundMapper(MapperBase):
     """Back-projects the latest step's surround frames (see the module docstring)."""
 
     num_classes: int = OUTDOOR_NUM_CLASSES
