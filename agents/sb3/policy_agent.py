@@ -54,8 +54,8 @@ class PolicyAgent(ScriptedAgent):
             FileNotFoundError: No file at ``path``.
             PolicyFileError: An SB3 zip without ``trust_pickle``, or not a policy file of this package.
         """
+        from agents.sb3.algorithms import algorithm_class
         from agents.sb3.policy_io import load_policy, load_sb3_zip
-        from agents.sb3.train import algorithm_class
 
         path = Path(path)
         if not path.is_file():

@@ -27,6 +27,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 
+from agents.sb3.algorithms import algorithm_class
 from agents.sb3.features import ExploreFeaturesExtractor, FeaturesConfig
 from gpocc_env.core.files import atomic_path, atomic_write_text
 
@@ -204,8 +205,6 @@ def untrusted_zip_error(path: Path) -> PolicyFileError:
 
 
 def _algo_and_policy_class(config: dict[str, Any]) -> tuple[type, type]:
-    from agents.sb3.train import algorithm_class
-
     algo = algorithm_class(str(config.get("algo")))
     alias = config.get("policy", POLICY_ALIAS)
     aliases = getattr(algo, "policy_aliases", {})

@@ -21,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.env_factory import make_vec_env
+from agents.sb3.algorithms import algorithm_class
 from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
 from agents.sb3.policy_io import POLICY_FILE, load_policy_into, load_sb3_zip, save_policy
@@ -48,17 +49,6 @@ class TrainResult:
     trained_steps: int
     seconds: float
     steps_per_s: float
-
-
-def algorithm_class(name: str) -> type:
-    """The stable-baselines3 algorithm class called ``name`` (``PPO``, ``A2C``, ``DQN``, ``SAC``, ...)."""
-    import stable_baselines3
-
-    cls = getattr(stable_baselines3, name, None)
-    if not isinstance(cls, type):
-        known = [n for n in ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3") if hasattr(stable_baselines3, n)]
-        raise ValueError(f"unknown stable-baselines3 algorithm {name!r}; available: {known}")
-    return cls
 
 
 def policy_kwargs(config: PolicyTrainConfig) -> dict[str, Any]:

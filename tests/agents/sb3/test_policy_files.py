@@ -13,6 +13,7 @@ import pytest
 import torch
 
 from agents.evaluation.cli import main as eval_main
+from agents.sb3.algorithms import algorithm_class
 from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.evaluate import main as evaluate_main
 from agents.sb3.policy_agent import PolicyAgent
@@ -24,7 +25,7 @@ from agents.sb3.policy_io import (
     space_from_json,
     space_to_json,
 )
-from agents.sb3.train import algorithm_class, policy_kwargs
+from agents.sb3.train import policy_kwargs
 from agents.sb3.train_cli import main as train_main
 
 

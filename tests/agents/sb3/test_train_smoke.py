@@ -9,10 +9,11 @@ import pytest
 
 from agents.env_factory import EnvSpec, ScenePoolSpec
 from agents.evaluation import PolicyEvalConfig, run_scripted_eval
+from agents.sb3.algorithms import algorithm_class
 from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import load_policy
-from agents.sb3.train import algorithm_class, train_policy
+from agents.sb3.train import train_policy
 
 
 def _config(tmp_path, **changes) -> PolicyTrainConfig:

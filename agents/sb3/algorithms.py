@@ -1,0 +1,18 @@
+"""The stable-baselines3 algorithm classes by name: what training builds and what a saved policy names.
+
+Apart from :mod:`agents.sb3.train` so that :mod:`agents.sb3.policy_io` (which loads a policy for the
+algorithm its file names) does not import the training module.
+"""
+
+from __future__ import annotations
+
+
+def algorithm_class(name: str) -> type:
+    """The stable-baselines3 algorithm class called ``name`` (``PPO``, ``A2C``, ``DQN``, ``SAC``, ...)."""
+    import stable_baselines3
+
+    cls = getattr(stable_baselines3, name, None)
+    if not isinstance(cls, type):
+        known = [n for n in ("A2C", "DDPG", "DQN", "PPO", "SAC", "TD3") if hasattr(stable_baselines3, n)]
+        raise ValueError(f"unknown stable-baselines3 algorithm {name!r}; available: {known}")
+    return cls
