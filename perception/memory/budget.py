@@ -21,6 +21,34 @@ from perception.memory.cell_hash import CellHash
 from perception.memory.cell_table import DenseCellTable
 
 
+def _rank_in_cells(
+    cell_index: Tensor,  # [n] cell of each member
+    member: Tensor,  # [n] slots
+    strength: Tensor,  # [n] higher is kept
+) -> tuple[Tensor, Tensor, Tensor]:  # -> ([n] cell, [n] member, [n] rank), sorted by cell, strongest first
+    """The members ordered by cell and, within a cell, by strength; each one's rank in its cell."""
+    order = torch.argsort(-strength, stable=True)
+    order = order[torch.argsort(cell_index[order], stable=True)]  # by cell, strongest first
+    cell_sorted, member_sorted = cell_index[order], member[order]
+    start = torch.ones_like(cell_sorted, dtype=torch.bool)
+    start[1:] = cell_sorted[1:] != cell_sorted[:-1]
+    positions = torch.arange(cell_sorted.numel(), device=cell_sorted.device)
+    rank = positions - torch.cummax(torch.where(start, positions, torch.zeros_like(positions)), 0).values
+    return cell_sorted, member_sorted, rank
+
+
+def _nearest_kept(
+    candidates: Tensor,  # [A, budget] the kept members of each absorbed one's cell
+    absorbed: Tensor,  # [A] slots
+    means_of: Callable[[Tensor], Tensor],
+) -> Tensor:  # -> [A] the nearest candidate of each
+    budget = candidates.shape[1]
+    dist = (means_of(candidates.reshape(-1)).view(-1, budget, 3) - means_of(absorbed).unsqueeze(1)).norm(
+        dim=-1
+    )
+    return candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
+
+
 def plan_budget_merges(
     cells: CellHash,
     touched_keys: Tensor,  # [T] int64 keys of the budget cells the frame touched
@@ -42,26 +70,14 @@ def plan_budget_merges(
     cell_index, member = cell_index[over], member[over]
     if member.numel() == 0:
         return empty, empty
-    strength = strength_of(member)
-    order = torch.argsort(-strength, stable=True)
-    order = order[torch.argsort(cell_index[order], stable=True)]  # by cell, strongest first
-    cell_sorted, member_sorted = cell_index[order], member[order]
-    start = torch.ones_like(cell_sorted, dtype=torch.bool)
-    start[1:] = cell_sorted[1:] != cell_sorted[:-1]
-    positions = torch.arange(cell_sorted.numel(), device=cell_sorted.device)
-    rank = positions - torch.cummax(torch.where(start, positions, torch.zeros_like(positions)), 0).values
+    cell_sorted, member_sorted, rank = _rank_in_cells(cell_index, member, strength_of(member))
     kept = rank < budget
     # Each over-budget cell has exactly `budget` kept members: a dense [cells, budget] table.
     _, local_cell = torch.unique(cell_sorted, return_inverse=True)
     table = torch.empty(int(local_cell.max()) + 1, budget, dtype=torch.long, device=member.device)
     table[local_cell[kept], rank[kept]] = member_sorted[kept]
     absorbed = member_sorted[~kept]
-    candidates = table[local_cell[~kept]]  # [A, budget]
-    dist = (means_of(candidates.reshape(-1)).view(-1, budget, 3) - means_of(absorbed).unsqueeze(1)).norm(
-        dim=-1
-    )
-    target = candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
-    return absorbed, target
+    return absorbed, _nearest_kept(table[local_cell[~kept]], absorbed, means_of)
 
 
 def plan_table_merges(
@@ -90,23 +106,12 @@ def plan_table_merges(
     cell_index = torch.cat(
         [torch.arange(cells.numel(), device=cells.device).unsqueeze(1).expand_as(existing)[valid], inverse]
     )
-    strength = strength_of(member)
-    order = torch.argsort(-strength, stable=True)
-    order = order[torch.argsort(cell_index[order], stable=True)]  # by cell, strongest first
-    cell_sorted, member_sorted = cell_index[order], member[order]
-    start = torch.ones_like(cell_sorted, dtype=torch.bool)
-    start[1:] = cell_sorted[1:] != cell_sorted[:-1]
-    positions = torch.arange(cell_sorted.numel(), device=cell_sorted.device)
-    rank = positions - torch.cummax(torch.where(start, positions, torch.zeros_like(positions)), 0).values
+    cell_sorted, member_sorted, rank = _rank_in_cells(cell_index, member, strength_of(member))
     kept = rank < budget
     rows = torch.full((cells.numel(), budget), -1, dtype=torch.long, device=cells.device)
     rows[cell_sorted[kept], rank[kept]] = member_sorted[kept]
     absorbed = member_sorted[~kept]
     if absorbed.numel() == 0:
         return absorbed, absorbed, cells, rows
-    candidates = rows[cell_sorted[~kept]]  # [A, budget], all kept: an over-budget cell is full
-    dist = (means_of(candidates.reshape(-1)).view(-1, budget, 3) - means_of(absorbed).unsqueeze(1)).norm(
-        dim=-1
-    )
-    target = candidates.gather(1, dist.argmin(dim=1, keepdim=True)).squeeze(1)
-    return absorbed, target, cells, rows
+    # an over-budget cell is full: its row holds `budget` kept members
+    return absorbed, _nearest_kept(rows[cell_sorted[~kept]], absorbed, means_of), cells, rows

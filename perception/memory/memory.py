@@ -183,29 +183,45 @@ class GaussianMemory:
         if not isinstance(frame_gaussians, Gaussians):
             raise TypeError(f"GaussianMemory.update expects Gaussians, got {type(frame_gaussians).__name__}")
         new = frame_gaussians.validate().detach().to(device=self.device, dtype=self.dtype)
-        cfg = self.config
-        if self._table is not None:
-            return self._update_in_table(new, t0)
+        cfg, table = self.config, self._table
         with torch.no_grad():
-            mem_idx, new_idx, dist = radius_pairs(
-                new.means, self._store.means, self._search, cfg.merge_radius, self._search_cell
-            )
+            if table is not None:
+                new_cells = self._cells_in_table(table, new.means)
+                point, member = table.ball_candidates(new.means, cfg.merge_radius)
+                dist = (self._store.means(member) - new.means[point]).norm(dim=-1)
+                close = dist <= cfg.merge_radius
+                mem_idx, new_idx, dist = member[close], point[close], dist[close]
+            else:
+                mem_idx, new_idx, dist = radius_pairs(
+                    new.means, self._store.means, self._search, cfg.merge_radius, self._search_cell
+                )
             keep = nearest_k_per_group(mem_idx, dist, cfg.max_neighbours)
             mem_idx, new_idx = mem_idx[keep], new_idx[keep]
             fused_slots, target = torch.unique(mem_idx, return_inverse=True)
+            fused_cells = fused_slots  # (empty) the table's cells of the fused means
             if fused_slots.numel():
                 fused = fuse_into_memory(self._store.read(fused_slots), new[new_idx], target, cfg.gamma)
                 self._store.write(fused_slots, fused)
-                self._rehash(fused_slots, fused.means)
+                if table is not None:  # a fused mean may move to another cell: it comes in again
+                    table.remove(fused_slots)
+                    fused_cells = table.cells_of(fused.means)[0]
+                else:
+                    self._rehash(fused_slots, fused.means)
             assigned = torch.zeros(len(new), dtype=torch.bool, device=self.device)
             assigned[new_idx] = True
             inserted = new[~assigned]
             slots = self._store.append(inserted)
-            self._rehash(slots, inserted.means)
             merged = 0
-            if self._budget is not None:
-                touched = torch.cat([self._budget.key_of(fused_slots), self._budget.key_of(slots)])
-                merged = self._enforce_budget(touched)
+            if table is not None:
+                incoming = torch.cat([fused_slots, slots])
+                merged = self._enforce_table_budget(
+                    table, incoming, torch.cat([fused_cells, new_cells[~assigned]])
+                )
+            else:
+                self._rehash(slots, inserted.means)
+                if self._budget is not None:
+                    touched = torch.cat([self._budget.key_of(fused_slots), self._budget.key_of(slots)])
+                    merged = self._enforce_budget(touched)
             self._maybe_compact()
         stats = UpdateStats(
             num_new=len(new),
@@ -219,63 +235,30 @@ class GaussianMemory:
         logger.debug("memory update: %s", stats)
         return stats
 
-    def _update_in_table(self, new: Gaussians, t0: float) -> UpdateStats:
-        """:meth:`update` with the dense cell table: the same steps, the table for both indices."""
-        assert self._table is not None
-        table, cfg = self._table, self.config
-        with torch.no_grad():
-            new_cells, inside = table.cells_of(new.means)
-            if not bool(inside.all()):
-                raise ValueError(
-                    f"GaussianMemory.update: {int((~inside).sum())} of {len(new)} means lie outside the "
-                    f"dense cell box {table.shape} (reset's cell_box); cull them first"
-                )
-            point, member = table.ball_candidates(new.means, cfg.merge_radius)
-            dist = (self._store.means(member) - new.means[point]).norm(dim=-1)
-            close = dist <= cfg.merge_radius
-            mem_idx, new_idx, dist = member[close], point[close], dist[close]
-            keep = nearest_k_per_group(mem_idx, dist, cfg.max_neighbours)
-            mem_idx, new_idx = mem_idx[keep], new_idx[keep]
-            fused_slots, target = torch.unique(mem_idx, return_inverse=True)
-            fused_cells = fused_slots
-            if fused_slots.numel():
-                fused = fuse_into_memory(self._store.read(fused_slots), new[new_idx], target, cfg.gamma)
-                self._store.write(fused_slots, fused)
-                table.remove(fused_slots)  # a fused mean may move to another cell: it comes in again
-                fused_cells = table.cells_of(fused.means)[0]
-            assigned = torch.zeros(len(new), dtype=torch.bool, device=self.device)
-            assigned[new_idx] = True
-            inserted = new[~assigned]
-            slots = self._store.append(inserted)
-            incoming = torch.cat([fused_slots, slots])
-            merged = 0
-            if incoming.numel():
-                absorbed, into, cells, rows = plan_table_merges(
-                    table,
-                    incoming,
-                    torch.cat([fused_cells, new_cells[~assigned]]),
-                    self._store.means,
-                    self._strength,
-                )
-                if absorbed.numel():
-                    keep_slots, local = torch.unique(into, return_inverse=True)
-                    self._store.write(
-                        keep_slots,
-                        merge_by_moments(self._store.read(keep_slots), self._store.read(absorbed), local),
-                    )
-                    self._store.remove(absorbed)
-                    merged = int(absorbed.numel())
-                table.set_rows(cells, rows)  # a merged mean stays in its cell (cell_table.py)
-            self._maybe_compact()
-        return UpdateStats(
-            num_new=len(new),
-            num_pairs=int(mem_idx.numel()),
-            num_fused=int(fused_slots.numel()),
-            num_inserted=len(inserted),
-            num_budget_merged=merged,
-            memory_size=len(self),
-            seconds=time.perf_counter() - t0,
+    @staticmethod
+    def _cells_in_table(table: DenseCellTable, means: Tensor) -> Tensor:  # [N, 3] world -> [N] flat cells
+        cells, inside = table.cells_of(means)
+        if not bool(inside.all()):
+            raise ValueError(
+                f"GaussianMemory.update: {int((~inside).sum())} of {len(means)} means lie outside the "
+                f"dense cell box {table.shape} (reset's cell_box); cull them first"
+            )
+        return cells
+
+    def _enforce_table_budget(self, table: DenseCellTable, incoming: Tensor, cells: Tensor) -> int:
+        """Bounded mode on the dense table: :meth:`_enforce_budget` for the slots that came in."""
+        if incoming.numel() == 0:
+            return 0
+        absorbed, into, touched, rows = plan_table_merges(
+            table, incoming, cells, self._store.means, self._strength
         )
+        if absorbed.numel():
+            keep_slots, local = torch.unique(into, return_inverse=True)
+            merged = merge_by_moments(self._store.read(keep_slots), self._store.read(absorbed), local)
+            self._store.write(keep_slots, merged)
+            self._store.remove(absorbed)
+        table.set_rows(touched, rows)  # a merged mean stays in its cell (cell_table.py)
+        return int(absorbed.numel())
 
     def drop(self, mask: Tensor) -> int:
         """Remove the Gaussians where ``mask`` is set; returns how many.
