@@ -1,10 +1,10 @@
-"""The frame trace on the GL side: what a drawn frame observed, in one compute-shader dispatch.
+"""The frame trace on the GL side: what a drawn frame observed, in two compute-shader dispatches.
 
 The env's per-step perception work (coverage and the oracle mapper, traced in numpy by
 :mod:`.reference`) costs ~3 ms of numpy per 128 x 128 frame on this project's CPU, twice the frame's
 draw. This module runs the same trace on Mesa's llvmpipe (JIT-compiled, SIMD, multi-threaded), on
 the depth and label textures the direct pass (:mod:`gpocc_env.render.direct`) has just drawn, so nothing is read
-back for it: one invocation per pixel
+back for it. The first dispatch runs one invocation per pixel, which
 
 - back-projects the pixel's z-depth to a world point (0 = no hit: nothing), marks its scene-grid
   voxel observed (the point moved by ``hit_snap_m`` along +x, +y, +z first, as the numpy trace);
@@ -14,7 +14,8 @@ back for it: one invocation per pixel
   deterministic whatever order the GPU writes in, and monotone, so that the atomic max that
   stores ``rank << 8 | class`` runs only when a voxel's class goes up;
 - marks the explored-floor cell under the point when it lies in the coverage height band;
-- for every ``pixel_stride``-th pixel in u and v, walks the free-space samples of
+
+and the second one invocation per ``pixel_stride``-th pixel in u and v, which walks the free-space samples of
   :func:`~gpocc_env.voxels.trace.raycast.cast_frame` (every ``free_step_m`` up to ``free_margin_m``
   before the hit) and marks them observed.
 
