@@ -15,9 +15,9 @@ back for it. The first dispatch runs one invocation per pixel, which
   stores ``rank << 8 | class`` runs only when a voxel's class goes up;
 - marks the explored-floor cell under the point when it lies in the coverage height band;
 
-and the second one invocation per ``pixel_stride``-th pixel in u and v, which walks the free-space samples of
-  :func:`~gpocc_env.voxels.trace.raycast.cast_frame` (every ``free_step_m`` up to ``free_margin_m``
-  before the hit) and marks them observed.
+and the second one invocation per ``pixel_stride``-th pixel in u and v, which walks the free-space
+samples of :func:`~gpocc_env.voxels.trace.raycast.cast_frame` (every ``free_step_m`` up to
+``free_margin_m`` before the hit) and marks them observed.
 
 Counters of newly observed voxels and newly explored floor cells are kept with atomics (a cell
 counts on its 0 -> 1 transition), so coverage needs an 8-byte read per step; column rasters
