@@ -111,7 +111,7 @@ SHIPPED = {
     "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995, None),
     "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995, None),
     "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9, None),
-    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.55, 4),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.65, 4),
 }
 
 
