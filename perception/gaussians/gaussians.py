@@ -16,6 +16,9 @@ from torch import Tensor
 from perception.gaussians.quaternions import normalize, quat_multiply, quat_to_rotmat, rotmat_to_quat
 
 NUM_SEMANTIC_CLASSES: int = 11  # classes 1..11; class 0 (empty) is implied by low occupancy
+# The semantic widths of the class sets of gpocc_env.core.classes (indoor 11, outdoor 16), kept here
+# as numbers because this package imports nothing outside perception (a test checks they agree).
+SEMANTIC_WIDTHS: tuple[int, ...] = (NUM_SEMANTIC_CLASSES, 16)
 DEFAULT_PRUNE_TAU: float = 0.01  # paper sec:gs2occ, tau = 0.01
 
 
@@ -28,7 +31,7 @@ class Gaussians:
         scales: ``[N, 3]`` standard deviations along the Gaussian's own axes, metres (> 0).
         rotations: ``[N, 4]`` unit quaternions (w, x, y, z), Gaussian-to-frame rotation.
         opacities: ``[N]`` in [0, 1].
-        semantics: ``[N, 11]`` logits over classes 1..11.
+        semantics: ``[N, 11]`` logits over classes 1..11 (``[N, 16]`` over the outdoor classes 1..16).
     """
 
     means: Tensor  # [N, 3] frame
@@ -56,6 +59,9 @@ class Gaussians:
             "opacities": (n,),
             "semantics": (n, NUM_SEMANTIC_CLASSES),
         }
+        width = self.semantics.shape[-1] if isinstance(self.semantics, Tensor) else 0
+        if width in SEMANTIC_WIDTHS:  # the class set's width (indoor 11, outdoor 16)
+            expected["semantics"] = (n, width)
         for name, shape in expected.items():
             t = getattr(self, name)
             if not isinstance(t, Tensor):

@@ -21,6 +21,7 @@ from perception.losses.lovasz import lovasz_softmax
 from perception.losses.scal import geo_scal_loss, sem_scal_loss
 
 NUM_CLASSES: int = 12
+CLASS_COUNTS: tuple[int, ...] = (NUM_CLASSES, 17)  # the indoor and outdoor sets of gpocc_env.core.classes
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,10 @@ class LossConfig:
             raise ValueError(f"LossConfig.huber_delta must be > 0, got {self.huber_delta}")
         if self.class_weights is not None:
             cw = tuple(float(w) for w in self.class_weights)
-            if len(cw) != NUM_CLASSES or min(cw) < 0:
+            if len(cw) not in CLASS_COUNTS or min(cw) < 0:
                 raise ValueError(
-                    f"LossConfig.class_weights must be {NUM_CLASSES} non-negative values, got {cw}"
+                    f"LossConfig.class_weights must be {NUM_CLASSES} (indoor) or 17 (outdoor) "
+                    f"non-negative values, got {cw}"
                 )
             object.__setattr__(self, "class_weights", cw)
 
@@ -88,19 +90,25 @@ def total_loss(
 
     The occupancy terms pool every frustum voxel of the batch (as MonoScene pools a batch).
     """
-    if probs.shape[-1] != NUM_CLASSES or probs.shape[:-1] != target.shape:
+    num = probs.shape[-1]  # 12 (indoor) or 17 (outdoor)
+    if num not in CLASS_COUNTS or probs.shape[:-1] != target.shape:
         raise ValueError(
-            f"total_loss: probs {list(probs.shape)} must be target {list(target.shape)} + [{NUM_CLASSES}]"
+            f"total_loss: probs {list(probs.shape)} must be target {list(target.shape)} + [{NUM_CLASSES}] "
+            "(or + [17], the outdoor classes)"
+        )
+    if config.class_weights is not None and len(config.class_weights) != num:
+        raise ValueError(
+            f"total_loss: {len(config.class_weights)} class_weights for {num} classes; give one per class"
         )
     labels = target.long()
     if mask is not None:
         if mask.shape != target.shape:
             raise ValueError(f"total_loss: mask {list(mask.shape)} must match target {list(target.shape)}")
         labels = torch.where(mask.bool(), labels, torch.full_like(labels, IGNORE_INDEX))
-    bad = (labels != IGNORE_INDEX) & ((labels < 0) | (labels >= NUM_CLASSES))
+    bad = (labels != IGNORE_INDEX) & ((labels < 0) | (labels >= num))
     if bool(bad.any()):
-        raise ValueError(f"total_loss: target has ids outside 0..{NUM_CLASSES - 1} and {IGNORE_INDEX}")
-    p = probs.reshape(-1, NUM_CLASSES)
+        raise ValueError(f"total_loss: target has ids outside 0..{num - 1} and {IGNORE_INDEX}")
+    p = probs.reshape(-1, num)
     y = labels.reshape(-1)
     keep = y != IGNORE_INDEX
     p, y = p[keep], y[keep]

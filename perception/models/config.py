@@ -13,6 +13,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
+from gpocc_env.core.classes import CLASS_SETS, ClassSetName, num_classes
 from gpocc_env.core.config import check_known_keys
 from perception.gaussians import DEFAULT_PRUNE_TAU
 from perception.splatting import SplatConfig
@@ -61,6 +62,8 @@ class GPOccConfig:
         max_offset: Bound of each residual component, metres (max_offset * tanh).
         prune_tau: Opacity pruning threshold at inference (sec:gs2occ, 0.01).
         splat: Gaussian-to-occupancy settings for the per-frame local-grid occupancy.
+        class_set: The classes the semantic logits cover (``gpocc_env.core.classes``): ``"indoor"``
+            (Occ-ScanNet, 11 + empty) or ``"outdoor"`` (SurroundOcc's nuScenes set, 16 + empty).
     """
 
     prior: PriorKind = "builtin"
@@ -83,6 +86,7 @@ class GPOccConfig:
     max_offset: float = 0.2
     prune_tau: float = DEFAULT_PRUNE_TAU
     splat: SplatConfig = field(default_factory=SplatConfig)
+    class_set: ClassSetName = "indoor"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "backbone_widths", tuple(int(w) for w in self.backbone_widths))
@@ -120,10 +124,17 @@ class GPOccConfig:
             raise ValueError(f"GPOccConfig.splat must be a SplatConfig, got {type(self.splat).__name__}")
         if not 0.0 <= self.prune_tau < 1.0:
             raise ValueError(f"GPOccConfig.prune_tau must be in [0, 1), got {self.prune_tau}")
+        if self.class_set not in CLASS_SETS:
+            raise ValueError(f"GPOccConfig.class_set must be one of {CLASS_SETS}, got {self.class_set!r}")
 
     @property
     def uses_fusion(self) -> bool:
         return self.fusion != "none"
+
+    @property
+    def num_classes(self) -> int:
+        """Output channels of the occupancy, empty included: 12 (indoor) or 17 (outdoor)."""
+        return num_classes(self.class_set)
 
     def replace(self, **changes: Any) -> GPOccConfig:
         """A copy with ``changes`` applied (checked like a new config; unknown names are errors)."""

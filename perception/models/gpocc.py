@@ -90,7 +90,9 @@ class GPOccModel(nn.Module):
             else None
         )
         self.sampler = RaySampler(c, config.num_anchors, config.head_hidden, config.ray_extent_max)
-        self.gaussian_head = GaussianHead(c, config.head_hidden, config.scale_min, config.scale_range)
+        self.gaussian_head = GaussianHead(
+            c, config.head_hidden, config.scale_min, config.scale_range, config.num_classes - 1
+        )
         self.offset_head = OffsetHead(c, config.head_hidden, config.max_offset) if config.offsets else None
         self._cache: FusionCache | None = None
 

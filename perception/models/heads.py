@@ -60,12 +60,18 @@ class GaussianAttributes:
 class GaussianHead(nn.Module):
     """MLP_gs: anchor queries (pixel features ``[..., C]`` + embedding ``[K, C]``) -> :class:`GaussianAttributes`."""
 
-    _OUT = 3 + 4 + 1 + NUM_SEMANTIC_CLASSES
-
-    def __init__(self, channels: int, hidden: int, scale_min: float, scale_range: float) -> None:
+    def __init__(
+        self,
+        channels: int,
+        hidden: int,
+        scale_min: float,
+        scale_range: float,
+        num_semantic: int = NUM_SEMANTIC_CLASSES,
+    ) -> None:
         super().__init__()
         self.scale_min, self.scale_range = float(scale_min), float(scale_range)
-        self.mlp = AnchorMLP(channels, hidden, self._OUT)
+        self.num_semantic = int(num_semantic)  # logits over classes 1..S (11 indoor, 16 outdoor)
+        self.mlp = AnchorMLP(channels, hidden, 3 + 4 + 1 + self.num_semantic)
         with torch.no_grad():  # start as identity rotations, mid-size Gaussians, opacity ~0.5
             last = self.mlp.out
             last.weight[3:7].mul_(0.1)
@@ -75,8 +81,8 @@ class GaussianHead(nn.Module):
     def forward(self, features: Tensor, embedding: Tensor) -> GaussianAttributes:  # [..., C], [K, C]
         return self.activate(self.mlp(features, embedding))
 
-    def activate(self, out: Tensor) -> GaussianAttributes:  # [..., 19] raw outputs
-        s, q, a, c = out.split([3, 4, 1, NUM_SEMANTIC_CLASSES], dim=-1)
+    def activate(self, out: Tensor) -> GaussianAttributes:  # [..., 8 + S] raw outputs (19 indoor)
+        s, q, a, c = out.split([3, 4, 1, self.num_semantic], dim=-1)
         return GaussianAttributes(
             scales=self.scale_min + self.scale_range * torch.sigmoid(s),
             rotations=normalize(q),

@@ -14,7 +14,6 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
 from perception.splatting.config import DEFAULT_SPLAT_CONFIG, SplatConfig
 from perception.splatting.fields import (
-    NUM_FIELD_CHANNELS,
     TorchGrid,
     check_inputs,
     compose_probabilities,
@@ -30,7 +29,7 @@ def dense_fields(
     gaussians_per_chunk: int = 64,
 ) -> Tensor:
     """``[V, 13]`` sums ``(L, W, S)`` at every query point from every Gaussian."""
-    fields = points.new_zeros(points.shape[0], NUM_FIELD_CHANNELS)
+    fields = points.new_zeros(points.shape[0], 2 + g.semantics.shape[1])  # NUM_FIELD_CHANNELS indoors
     if len(g) == 0:
         return fields
     R = g.rotation_matrices()

@@ -85,13 +85,16 @@ def mixture_weights(g: Gaussians, voxel_size: float, config: SplatConfig) -> tup
 
 
 def compose_probabilities(fields: Tensor, shape: tuple[int, int, int], eps: float) -> Tensor:
-    """``[V, 13]`` sums (L, W, S) -> ``[X, Y, Z, 12]`` probabilities (class 0 = empty), rows sum to 1."""
+    """``[V, 13]`` sums (L, W, S) -> ``[X, Y, Z, 12]`` probabilities (class 0 = empty), rows sum to 1.
+
+    The semantic width is the sums' (``[V, 2 + S]`` -> ``[..., 1 + S]``; S = 16 for the outdoor classes).
+    """
     log_free, weight, sem_sum = fields[:, 0], fields[:, 1], fields[:, 2:]
     free = torch.exp(log_free)  # prod_i (1 - alpha_i g_i)
     occ = -torch.expm1(log_free)  # 1 - prod, accurate when occ is small
-    sem = (sem_sum + eps / NUM_SEMANTIC_CLASSES) / (weight + eps).unsqueeze(-1)
+    sem = (sem_sum + eps / sem_sum.shape[-1]) / (weight + eps).unsqueeze(-1)
     probs = torch.cat([free.unsqueeze(-1), occ.unsqueeze(-1) * sem], dim=-1)
-    return probs.reshape(*shape, NUM_OUTPUT_CLASSES)
+    return probs.reshape(*shape, 1 + sem_sum.shape[-1])
 
 
 def labels_from_probabilities(

@@ -37,7 +37,6 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
 from perception.splatting.config import DEFAULT_SPLAT_CONFIG, SplatConfig
 from perception.splatting.fields import (
-    NUM_FIELD_CHANNELS,
     TorchGrid,
     check_inputs,
     compose_probabilities,
@@ -223,10 +222,10 @@ class _StencilScatter(torch.autograd.Function):
     def forward(ctx, feat: Tensor, alpha: Tensor | None, coef: Tensor, plan: SplatPlan, eps: float) -> Tensor:
         num_rows = math.prod(plan.shape) + 1
         geometry = feat.new_zeros(num_rows)  # channel 0, L = sum log(1 - alpha k)
-        mixture = feat.new_zeros(num_rows, NUM_FIELD_CHANNELS - 1)  # channels 1..12, (W, S) = sum coef k
+        n_mix = coef.shape[1]  # mixture channels (W, S): 12 indoor, 17 outdoor
+        mixture = feat.new_zeros(num_rows, n_mix)  # channels 1..12, (W, S) = sum coef k
         coef13 = torch.cat([torch.ones_like(coef[:, :1]), coef], dim=-1).unsqueeze(1)  # [K, 1, 13]
         feat_h = feat * -0.5
-        n_mix = NUM_FIELD_CHANNELS - 1
         workspace = feat.new_empty(plan.max_chunk_pairs * n_mix)  # reused by every chunk
         for chunk in plan.chunks:
             sl, n, s = slice(chunk.start, chunk.stop), chunk.stop - chunk.start, chunk.stencil.size
@@ -253,13 +252,14 @@ class _StencilScatter(torch.autograd.Function):
         grad_out = grad_out.contiguous()
         sem_coef = coef13.transpose(1, 2).clone()  # [K, 13, 1]
         sem_coef[:, 0] = 0.0  # channel 0 is the geometry term, handled apart
-        workspace = grad_out.new_empty(plan.max_chunk_pairs * NUM_FIELD_CHANNELS)
+        n_fields = grad_out.shape[1]  # NUM_FIELD_CHANNELS for the indoor classes
+        workspace = grad_out.new_empty(plan.max_chunk_pairs * n_fields)
         for chunk in plan.chunks:
             sl, n, s = slice(chunk.start, chunk.stop), chunk.stop - chunk.start, chunk.stencil.size
             basis = chunk.stencil.basis
-            G = workspace[: n * s * NUM_FIELD_CHANNELS].view(n * s, NUM_FIELD_CHANNELS)
+            G = workspace[: n * s * n_fields].view(n * s, n_fields)
             torch.index_select(grad_out, 0, _chunk_index(plan, chunk).reshape(-1), out=G)
-            G = G.view(n, s, NUM_FIELD_CHANNELS)
+            G = G.view(n, s, n_fields)
             kernel = _kernel(feat_h[sl], basis)
             free = 1.0 - alpha[sl, None] * kernel
             # d log(1 - a k) / d(a k) = -1 / (1 - a k), zero where the clamp at 1 - eps is active
@@ -281,7 +281,7 @@ def splat_fields(g: Gaussians, grid: VoxelGridSpec, config: SplatConfig = DEFAUL
     if plan.order.numel() == 0:
         # Nothing touches the grid; keep the graph connected so .backward() still works.
         connect = sum(t.sum() for t in (g.means, g.scales, g.rotations, g.opacities, g.semantics))
-        return g.means.new_zeros(tg.num_voxels, NUM_FIELD_CHANNELS) + 0.0 * connect
+        return g.means.new_zeros(tg.num_voxels, 2 + g.semantics.shape[1]) + 0.0 * connect
     w, alpha, c = mixture_weights(g, grid.voxel_size, config)
     o = plan.order
     feat = _features(u[o], A[o], plan.base)

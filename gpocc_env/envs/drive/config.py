@@ -12,7 +12,7 @@ from gpocc_env.scenes.streets.config import StreetConfig
 from gpocc_env.scenes.streets.ground_truth import SMALL_SHAPE, SURROUNDOCC_SHAPE, EgoGridConfig
 
 DriveMode = Literal["continuous", "lane_follow"]
-DriveMapperName = Literal["oracle", "backprojection"]
+DriveMapperName = Literal["oracle", "backprojection", "gpocc"]
 DRIVE_OBS_KEYS: tuple[str, ...] = (
     "images",
     "depths",
@@ -131,7 +131,9 @@ class DriveConfig:
         camera: Image size and far plane of the six cameras.
         vehicle: Dynamics and action mode.
         reward: Reward weights.
-        mapper: ``"oracle"``, ``"backprojection"`` (:mod:`gpocc_env.mappers.surround`), None (no map: no
+        mapper: ``"oracle"``, ``"backprojection"`` (:mod:`gpocc_env.mappers.surround`), ``"gpocc"`` (the
+            learned GPOcc++ of :mod:`gpocc_env.mappers.surround_gpocc`, the shipped checkpoint unless
+            ``mapper_kwargs`` names one), None (no map: no
             ``bev`` / ``occupancy`` and no occupancy reward), or an object implementing the mapper
             protocol over the 17 outdoor classes.
         mapper_kwargs: Arguments of the named mapper.
@@ -186,9 +188,10 @@ class DriveConfig:
             raise ValueError(
                 "DriveConfig: observation keys 'bev' / 'occupancy' need a mapper; set mapper='oracle' or drop them"
             )
-        if isinstance(self.mapper, str) and self.mapper not in ("oracle", "backprojection"):
+        if isinstance(self.mapper, str) and self.mapper not in ("oracle", "backprojection", "gpocc"):
             raise ValueError(
-                f"DriveConfig.mapper must be 'oracle', 'backprojection', None or a mapper object, got {self.mapper!r}"
+                "DriveConfig.mapper must be 'oracle', 'backprojection', 'gpocc', None or a mapper object, "
+                f"got {self.mapper!r}"
             )
         grid = self.ego_grid
         if isinstance(grid, str):

@@ -126,7 +126,10 @@ class DriveEnv(gym.Env):
     over back-left, back, back-right) beside the mapper's and the ground truth's BEV maps.
     ``mapper="oracle"`` (rendered depth and labels of the step's views; ``mapper_kwargs={"memory":
     True}`` keeps the static classes of every step so far), ``"backprojection"`` (depth only; class
-    by height) or an object of the mapper protocol over the 17 outdoor classes.
+    by height), ``"gpocc"`` (the learned GPOcc++ of the shipped ``assets/checkpoints/gpocc_pp_drive.pt``,
+    read at the first ``reset``; ``mapper_kwargs``: ``checkpoint``, ``device``, the fields of
+    ``perception.drive.mapper.SurroundGPOccConfig``) or an object of the mapper protocol over the 17
+    outdoor classes.
     ``record_frames=True`` renders depth and labels of every view whatever the mapper
     (:attr:`frames`; the data builder :mod:`perception.data.drive`).
 
@@ -329,6 +332,10 @@ class DriveEnv(gym.Env):
             return SurroundOracleMapper(**kwargs)
         if spec == "backprojection":
             return DepthBackprojectionMapper(**kwargs)
+        if spec == "gpocc":  # imports the perception package here, reads the checkpoint at first use
+            from gpocc_env.mappers.surround_gpocc import make_surround_gpocc
+
+            return make_surround_gpocc(**kwargs)
         if kwargs:
             raise ValueError("DriveEnv: mapper_kwargs need a mapper name, not an instance")
         if not isinstance(spec, Mapper):

@@ -1,0 +1,79 @@
+"""Prints the nuScenes-layout table of the surround mappers on held-out streets (``benchmarks/results/drive.md``).
+
+Rows: the shipped GPOcc++ drive checkpoint with its fusion as trained (the six views of a step
+attend to each other and to the cached past steps), the same checkpoint with the fusion restricted
+at inference (views of the step only; each view alone = multi-view fusion off; these are inference
+ablations of one checkpoint, not trained ablations), the depth back-projection baseline and the
+oracle (:mod:`gpocc_env.mappers.surround`). Scored by :mod:`perception.drive.evaluate`.
+
+    PYOPENGL_PLATFORM=egl OMP_NUM_THREADS=1 .venv/bin/python benchmarks/drive_eval.py \
+        --data /work/gpocc_data/drive/val --out benchmarks/results/drive.md
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import platform
+import sys
+from pathlib import Path
+
+import torch
+
+from assets import ASSETS_DIR
+from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
+from gpocc_env.mappers.surround_gpocc import DRIVE_CHECKPOINT_NAME
+from perception.drive.evaluate import DriveResult, evaluate_mapper, nuscenes_table
+from perception.drive.mapper import SurroundGPOccMapper
+
+ROWS = {
+    "gpocc": "GPOcc++ (shipped checkpoint; fusion: 6 views + temporal cache)",
+    "multiview": "GPOcc++, same checkpoint, inference without the temporal cache (6 views of the step)",
+    "per_view": "GPOcc++, same checkpoint, multi-view fusion off at inference (each view alone)",
+    "backprojection": "Depth back-projection (rendered depth, class by height)",
+    "oracle": "Oracle (rendered depth + rendered labels)",
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument(
+        "--data", required=True, help="held-out drive data set (python -m perception.data.drive --split val)"
+    )
+    p.add_argument("--checkpoint", default=str(ASSETS_DIR / "checkpoints" / DRIVE_CHECKPOINT_NAME))
+    p.add_argument("--max-sequences", type=int, default=None)
+    p.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    p.add_argument("--out", default=None, help="also write the table (markdown) here")
+    a = p.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING)
+    torch.set_num_threads(1)
+    makers = {
+        "gpocc": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="full"),
+        "multiview": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="multiview"),
+        "per_view": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="per_view"),
+        "backprojection": DepthBackprojectionMapper,
+        "oracle": SurroundOracleMapper,
+    }
+    results: dict[str, DriveResult] = {}
+    for key in a.rows:
+        results[ROWS[key]] = r = evaluate_mapper(makers[key], a.data, a.max_sequences, desc=key)
+        print(
+            f"{key}: IoU {r.iou:.2f} mIoU {r.miou:.2f} ({r.steps} steps, {r.seconds_per_step:.3f} s/step)",
+            flush=True,
+        )
+    table = nuscenes_table(results)
+    steps = next(iter(results.values())).steps
+    note = (
+        f"{steps} held-out steps ({a.data}); checkpoint {a.checkpoint}; "
+        f"{platform.processor() or platform.machine()}, torch {torch.__version__}, 1 thread; "
+        f"command: {' '.join([Path(sys.argv[0]).as_posix(), *(argv if argv is not None else sys.argv[1:])])}"
+    )
+    print(table)
+    print(note)
+    if a.out:
+        Path(a.out).write_text(f"{table}\n\n{note}\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
