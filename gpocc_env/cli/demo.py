@@ -99,7 +99,7 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         "--mapper",
         default=None,
         help="'gpocc' (default: the bundled GPOcc++ checkpoint), 'oracle' or 'none'; with --drive 'oracle' "
-        "(default) or 'backprojection'",
+        "(default), 'backprojection' or 'gpocc' (the street checkpoint)",
     )
     p.add_argument(
         "--drive",

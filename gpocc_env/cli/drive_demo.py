@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-DRIVE_MAPPERS: tuple[str, ...] = ("oracle", "backprojection")
+DRIVE_MAPPERS: tuple[str, ...] = ("oracle", "backprojection", "gpocc")
 
 
 def run_drive(args: argparse.Namespace) -> int:
@@ -37,8 +37,8 @@ def run_drive(args: argparse.Namespace) -> int:
     mapper = args.mapper.lower()
     if mapper not in DRIVE_MAPPERS:
         raise ValueError(
-            f"--drive: --mapper must be one of {list(DRIVE_MAPPERS)} (no GPOcc++ checkpoint is trained for the "
-            f"street scenes yet), got {args.mapper!r}"
+            f"--drive: --mapper must be one of {list(DRIVE_MAPPERS)} ('gpocc': the shipped street checkpoint), "
+            f"got {args.mapper!r}"
         )
     split, index = _scene_arg(args.scene)
     env = gym.make(

@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -117,6 +117,48 @@ def evaluate_mapper(
         steps,
         seconds / max(steps, 1),
     )
+
+
+def threshold_sweep(
+    make: Callable[[], Mapper],
+    data_dir: str | Path,
+    thresholds: Sequence[float | None],
+    max_sequences: int | None = None,
+) -> dict[float | None, DriveResult]:
+    """Scores of one mapper's probabilities under each occupancy rule (None = argmax), in one pass.
+
+    For the calibration of a checkpoint's ``occupancy_threshold`` on train sequences
+    (:func:`perception.splatting.fields.labels_from_probabilities`).
+    """
+    import torch
+
+    from perception.splatting.fields import labels_from_probabilities
+
+    data = DriveClipDataset(data_dir, 1, None, keys=("labels",))
+    metrics = {tau: OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES) for tau in thresholds}
+    n = data.num_sequences if max_sequences is None else min(max_sequences, data.num_sequences)
+    steps = 0
+    for s in tqdm(range(n), desc="threshold sweep", leave=False):
+        seq = data.sequence(s)
+        mapper = make()
+        try:
+            for t in range(len(seq["rgb"])):
+                grid = ego_grid_spec(seq["ego_grid_to_world"][t], data.grid)
+                if t == 0:
+                    mapper.reset(grid)
+                mapper.update(sequence_frames(seq, t))
+                probs = torch.from_numpy(mapper.occupancy(grid))
+                for tau, m in metrics.items():
+                    m.update(labels_from_probabilities(probs, tau).numpy(), seq["ego_labels"][t])
+                steps += 1
+        finally:
+            mapper.close()
+    return {
+        tau: DriveResult(
+            100.0 * m.iou(), 100.0 * m.miou(), [100.0 * v for v in m.per_class_iou()], steps, 0.0
+        )
+        for tau, m in metrics.items()
+    }
 
 
 def nuscenes_table(rows: dict[str, DriveResult]) -> str:

@@ -9,7 +9,8 @@ protocol that the surround oracle and back-projection mappers follow too; the pa
 map through the fusion cache, not through a Gaussian memory.
 
 The checkpoint's ``extra["surround_mapper_defaults"]`` holds the settings it was trained and
-calibrated with (:class:`SurroundGPOccConfig` fields); explicit arguments win.
+calibrated with (:class:`SurroundGPOccConfig` fields; a training run's ``model.pt`` without them
+gives its training image size); explicit arguments win.
 """
 
 from __future__ import annotations
@@ -113,6 +114,9 @@ class SurroundGPOccMapper:
             raise ValueError("SurroundGPOccMapper.from_checkpoint: pass config or its fields, not both")
         if config is None:
             defaults = dict(loaded.extra.get(DEFAULTS_KEY) or {})
+            trained = loaded.extra.get("drive_train_config") or {}
+            if "image_size" not in defaults and trained.get("image_size"):  # a run's model.pt
+                defaults["image_size"] = list(trained["image_size"])
             config = SurroundGPOccConfig.from_dict({**defaults, **fields})
         return cls(loaded.model, config)
 

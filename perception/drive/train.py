@@ -26,6 +26,7 @@ from gpocc_env.core.cli import add_debug_flag, run_cli
 from perception.checkpoints import save_checkpoint
 from perception.drive.config import DriveTrainConfig
 from perception.drive.dataset import DriveClipDataset, ego_grid_spec
+from perception.drive.mapper import DEFAULTS_KEY
 from perception.drive.surround import stream_clip
 from perception.losses import LossConfig, total_loss
 from perception.losses.focal import class_weights_from_frequencies
@@ -97,7 +98,11 @@ class DriveTrainer:
     def save(self) -> Path:
         self.out_dir.mkdir(parents=True, exist_ok=True)
         save_state(self.out_dir / STATE_NAME, self.step, self.config.to_dict(), self.model, self.optimizer)
-        extra = {"step": self.step, "drive_train_config": self.config.to_dict()}
+        extra = {
+            "step": self.step,
+            "drive_train_config": self.config.to_dict(),
+            DEFAULTS_KEY: {"image_size": list(self.config.image_size)},
+        }
         return save_checkpoint(self.out_dir / MODEL_NAME, self.model, extra=extra)
 
     def run(self) -> Path:

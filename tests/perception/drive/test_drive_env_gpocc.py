@@ -82,3 +82,19 @@ def test_import_gpocc_env_loads_no_perception_or_torch():
         ).stdout.strip()
         == "False"
     )
+
+
+def test_the_papers_grid_is_one_argument_away(tiny_drive_checkpoint):
+    small = {k: v for k, v in SMALL.items() if k != "ego_grid"}
+    env = gym.make(
+        "GPOcc/Drive-v0",
+        mapper="gpocc",
+        mapper_kwargs={"checkpoint": tiny_drive_checkpoint},
+        ego_grid="surroundocc",
+        observation_keys=("pose",),
+        **small,
+    )
+    env.reset(seed=0)
+    pred = env.unwrapped.prediction()
+    assert pred.shape == (200, 200, 16) and pred.max() < 17
+    env.close()
