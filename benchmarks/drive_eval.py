@@ -23,7 +23,7 @@ import torch
 from assets import ASSETS_DIR
 from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
 from gpocc_env.mappers.surround_gpocc import DRIVE_CHECKPOINT_NAME
-from perception.drive.evaluate import DriveResult, evaluate_mapper, nuscenes_table
+from perception.drive.evaluate import DriveResult, evaluate_mapper, nuscenes_table, paired_difference
 from perception.drive.mapper import SurroundGPOccMapper
 
 ROWS = {
@@ -33,6 +33,18 @@ ROWS = {
     "backprojection": "Depth back-projection (rendered depth, class by height)",
     "oracle": "Oracle (rendered depth + rendered labels)",
 }
+
+HEADER = """# GPOcc++ on the streets (`GPOcc/Drive-v0`): the paper's nuScenes table layout
+
+Written by `benchmarks/drive_eval.py` (command below). Held-out streets: the val split of
+`perception.data.drive` (street seeds disjoint from train), every step of every sequence, the six
+views of a step streamed through each mapper; every voxel of the step's ego grid is scored (100 x 100
+x 16 at 0.5 m unless the data set was built with `--ego-grid surroundocc`), confusion counts summed
+over all steps before the ratios (`perception.drive.evaluate`). Percentages. The rows "same
+checkpoint ... at inference" restrict the trained fusion at inference; they are not trained
+ablations (no second training run was affordable on this CPU). For scale only: the paper reports
+33.28 IoU / 20.78 mIoU for GPOcc++ on nuScenes (other data, another backbone, 20 epochs on GPUs).
+"""
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -62,6 +74,18 @@ def main(argv: list[str] | None = None) -> int:
             flush=True,
         )
     table = nuscenes_table(results)
+    spread = []
+    for key in ("multiview", "per_view"):
+        if "gpocc" in a.rows and key in a.rows:
+            iou, iou_sd, miou, miou_sd = paired_difference(results[ROWS["gpocc"]], results[ROWS[key]])
+            spread.append(
+                f"- full fusion minus `{key}`, per sequence ({len(results[ROWS[key]].per_sequence)} sequences): "
+                f"IoU {iou:+.2f} +- {iou_sd:.2f}, mIoU {miou:+.2f} +- {miou_sd:.2f} (mean +- std, points)"
+            )
+    seconds = [
+        f"- {key}: {results[ROWS[key]].seconds_per_step:.3f} s per step (update + labels)" for key in a.rows
+    ]
+    table = "\n".join([table, "", *spread, *seconds])
     steps = next(iter(results.values())).steps
     note = (
         f"{steps} held-out steps ({a.data}); checkpoint {a.checkpoint}; "
@@ -71,7 +95,7 @@ def main(argv: list[str] | None = None) -> int:
     print(table)
     print(note)
     if a.out:
-        Path(a.out).write_text(f"{table}\n\n{note}\n")
+        Path(a.out).write_text(f"{HEADER}\n{table}\n\n{note}\n")
     return 0
 
 

@@ -16,7 +16,7 @@ import logging
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -53,13 +53,17 @@ NUSCENES_COLUMNS: tuple[str, ...] = (
 
 @dataclass
 class DriveResult:
-    """One method's scores: percentages, per-class IoU (NaN: class absent from gt and prediction)."""
+    """One method's scores: percentages, per-class IoU (NaN: class absent from gt and prediction).
+
+    ``per_sequence`` holds each sequence's own ``(IoU, mIoU)``, for the spread between sequences.
+    """
 
     iou: float
     miou: float
     per_class: list[float]
     steps: int
     seconds_per_step: float
+    per_sequence: list[tuple[float, float]] = field(default_factory=list)
 
 
 def sequence_frames(seq: dict[str, np.ndarray], t: int) -> list[Frame]:
@@ -92,10 +96,11 @@ def evaluate_mapper(
     data = DriveClipDataset(data_dir, 1, None, keys=("labels",))
     metrics = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
     n = data.num_sequences if max_sequences is None else min(max_sequences, data.num_sequences)
-    steps, seconds = 0, 0.0
+    steps, seconds, per_sequence = 0, 0.0, []
     for s in tqdm(range(n), desc=desc or "drive eval", leave=False):
         seq = data.sequence(s)
         mapper = make()
+        own = OccupancyMetrics(num_classes=OUTDOOR_NUM_CLASSES)
         try:
             for t in range(len(seq["rgb"])):
                 grid = ego_grid_spec(seq["ego_grid_to_world"][t], data.grid)
@@ -106,9 +111,11 @@ def evaluate_mapper(
                 pred = np.asarray(occupancy_labels(mapper, grid))
                 seconds += time.perf_counter() - t0
                 metrics.update(pred, seq["ego_labels"][t])
+                own.update(pred, seq["ego_labels"][t])
                 steps += 1
         finally:
             mapper.close()
+        per_sequence.append((100.0 * own.iou(), 100.0 * own.miou()))
     to_pct = lambda v: 100.0 * float(v)  # noqa: E731
     return DriveResult(
         to_pct(metrics.iou()),
@@ -116,6 +123,7 @@ def evaluate_mapper(
         [to_pct(v) for v in metrics.per_class_iou()],
         steps,
         seconds / max(steps, 1),
+        per_sequence,
     )
 
 
@@ -159,6 +167,13 @@ def threshold_sweep(
         )
         for tau, m in metrics.items()
     }
+
+
+def paired_difference(a: DriveResult, b: DriveResult) -> tuple[float, float, float, float]:
+    """``(mean, std)`` over sequences of ``a - b`` in IoU, then in mIoU (percentage points; std with ddof 1)."""
+    d = np.asarray(a.per_sequence) - np.asarray(b.per_sequence)  # [S, 2]
+    std = d.std(axis=0, ddof=1) if len(d) > 1 else np.full(2, np.nan)
+    return float(d[:, 0].mean()), float(std[0]), float(d[:, 1].mean()), float(std[1])
 
 
 def nuscenes_table(rows: dict[str, DriveResult]) -> str:
