@@ -66,7 +66,8 @@ def test_drive_demo_writes_the_six_camera_gif_and_the_bev_map(tmp_path, capsys):
     summary = json.loads((tmp_path / "drive_summary.json").read_text())
     assert summary["steps"] == 3 and summary["route_progress_m"] > 0 and 0.0 < summary["iou"] <= 100.0
     assert (tmp_path / "drive.gif").stat().st_size > 0 and (tmp_path / "bev.png").stat().st_size > 0
-    assert (
-        main(["--drive", "--mapper", "gpocc", "--out", str(tmp_path)]) == 2
-    )  # no checkpoint for the streets
+    assert main(["--drive", "--mapper", "lidar", "--out", str(tmp_path)]) == 2
     assert "--mapper must be one of" in capsys.readouterr().err
+    # the learned mapper of the streets (the shipped assets/checkpoints/gpocc_pp_drive.pt)
+    assert main(["--drive", "--mapper", "gpocc", "--steps", "2", "--out", str(tmp_path / "gpocc")]) == 0
+    assert "mapper gpocc: IoU" in capsys.readouterr().out
