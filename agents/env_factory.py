@@ -10,7 +10,6 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -19,14 +18,16 @@ import gymnasium as gym
 import numpy as np
 
 import gpocc_env  # noqa: F401  (registers the env ids)
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int, is_number
+from gpocc_env.core.config import StrictConfig, is_int, is_number
+from gpocc_env.mappers.registry import mapper_names
+from gpocc_env.scenes.cache import SceneCache
+from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
-MapperChoice = Literal["oracle", "gpocc"]
+MapperChoice = str  # a name of gpocc_env.mappers.mapper_names() (the mapper registry)
 Split = Literal["train", "val", "test"]
-DEFAULT_GPOCC_CHECKPOINT = "assets/checkpoints/gpocc_pp.pt"
+DEFAULT_GPOCC_CHECKPOINT = DEFAULT_CHECKPOINT
 
 
 @dataclass(frozen=True)
@@ -66,8 +67,8 @@ class EnvSpec(StrictConfig):
         object.__setattr__(self, "observation_keys", tuple(self.observation_keys))
         if self.reward not in REWARD_PRESETS:
             raise ValueError(f"EnvSpec.reward must be one of {list(REWARD_PRESETS)}, got {self.reward!r}")
-        if self.mapper not in ("oracle", "gpocc"):
-            raise ValueError(f"EnvSpec.mapper must be 'oracle' or 'gpocc', got {self.mapper!r}")
+        if self.mapper not in mapper_names():
+            raise ValueError(f"EnvSpec.mapper must be one of {list(mapper_names())}, got {self.mapper!r}")
         if self.mapper == "gpocc" and not self.mapper_checkpoint:
             raise ValueError(
                 f"EnvSpec: mapper='gpocc' needs mapper_checkpoint (e.g. {DEFAULT_GPOCC_CHECKPOINT!r})"
@@ -127,26 +128,17 @@ class ScenePoolSpec(StrictConfig):
         return list(range(self.first, self.first + self.count))
 
 
-_SCENES: OrderedDict[tuple[str, int], Any] = OrderedDict()
-_SCENE_CACHE_SIZE = 16
+_SCENES = SceneCache(size=16)  # the pools' scenes, kept for the whole process
 
 
 def split_scene(split: str, index: int) -> Any:
-    """Procedural scene ``index`` of ``split``, generated once per process (a small LRU).
+    """Procedural scene ``index`` of ``split``, generated once per process (the project's scene cache,
+    :class:`gpocc_env.scenes.cache.SceneCache`, keeping the last 16 alive).
 
     Returning the same object keeps the env's per-scene caches (keyed by the scene object) warm
     across envs of one process, e.g. the episodes of an evaluation and the tests.
     """
-    key = (split, int(index))
-    if key in _SCENES:
-        _SCENES.move_to_end(key)
-        return _SCENES[key]
-    from gpocc_env.scenes import scene_for_split
-
-    _SCENES[key] = scene_for_split(split, int(index))
-    while len(_SCENES) > _SCENE_CACHE_SIZE:
-        _SCENES.popitem(last=False)
-    return _SCENES[key]
+    return _SCENES.get(f"{split}:{int(index)}")
 
 
 class ScenePool(gym.Wrapper):

@@ -22,9 +22,8 @@ import torch
 
 from assets import ASSETS_DIR
 from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
-from gpocc_env.mappers.surround_gpocc import DRIVE_CHECKPOINT_NAME
 from perception.drive.evaluate import DriveResult, evaluate_mapper, nuscenes_table, paired_difference
-from perception.drive.mapper import SurroundGPOccMapper
+from perception.drive.mapper import DRIVE_CHECKPOINT_NAME, SurroundGPOccMapper
 
 ROWS = {
     "gpocc": "GPOcc++ (shipped checkpoint; fusion: 6 views + temporal cache)",

@@ -28,6 +28,7 @@ from typing import Any
 import torch
 
 from gpocc_env.core.files import atomic_path
+from perception.mapping.config import GPOccMapperConfig
 from perception.models.config import GPOccConfig
 from perception.models.gpocc import GPOccModel
 
@@ -111,8 +112,6 @@ def save_checkpoint(
 
 def check_mapper_defaults(defaults: dict[str, Any], where: str) -> None:
     """Raise ValueError, naming ``where``, unless ``defaults`` builds a valid mapper config."""
-    from perception.mapping import GPOccMapperConfig  # the mapping package imports this module's users
-
     try:
         GPOccMapperConfig.from_dict(defaults)
     except (TypeError, ValueError) as exc:

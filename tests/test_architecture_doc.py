@@ -225,10 +225,18 @@ def test_every_citation_exists(kind: str) -> None:
         ("perception.no_such_package.thing", "symbol", False),
         ("gpocc_env.core.grid.VOXEL_SIZE.real", "symbol", False),  # a constant has no members here
         ("ExploreEnv._capture", "member", True),
-        ("ExploreEnv._steps", "member", True),  # assigned in a method: self._steps = 0
+        ("ExploreEnv._world", "member", True),  # assigned in a method: self._world = None
+        ("Episode.steps", "member", True),  # a dataclass field
         ("ExploreEnv._no_such_thing", "member", False),
         ("NoSuchClass", "member", False),
         ("Frame.timestep", "member", True),
+        # moved or renamed: the config base, the train configs, the camera rig, the walker
+        ("gpocc_env.core.config.StrictConfig", "symbol", True),
+        ("perception.training.config.TrainConfig", "symbol", False),  # now OccupancyTrainConfig
+        ("agents.sb3.config.PolicyTrainConfig", "symbol", True),
+        ("gpocc_env.core.config.check_known_keys", "symbol", False),
+        ("gpocc_env.render.config:CameraConfig.yaw_offsets_rad", "symbol", True),
+        ("gpocc_env.agent.walker.ForwardUntilBlocked", "symbol", True),
     ],
 )
 def test_the_checks_tell_real_from_missing(span: str, kind: str, exists: bool) -> None:

@@ -28,9 +28,9 @@ from agents.env_factory import (
     make_env,
 )
 from agents.scripted.base import ScriptedAgent
-from gpocc_env.agent.config import StrictConfig
-from gpocc_env.core.config import is_int
+from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
+from gpocc_env.mappers.registry import mapper_names
 
 logger = logging.getLogger(__name__)
 
@@ -38,15 +38,15 @@ AgentFactory = Callable[[int], ScriptedAgent]  # seed -> agent
 
 
 @dataclass(frozen=True)
-class EvalConfig(StrictConfig):
+class PolicyEvalConfig(StrictConfig):
     """Attributes:
     split: Split of the evaluation scenes (``val`` = held out from training).
     scenes: Scenes of the pool (split indices ``first_scene .. first_scene + scenes - 1``).
     first_scene: First split index of the pool.
     episodes: Episodes per agent.
     steps: Steps per episode (Habitat exploration: 500).
-    mapper: ``"oracle"`` or ``"gpocc"``.
-    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``assets/checkpoints/gpocc_pp.pt``.
+    mapper: A name of ``gpocc_env.mappers.mapper_names()`` (``"oracle"``, ``"gpocc"``).
+    mapper_checkpoint: GPOcc++ checkpoint (``mapper="gpocc"``); default ``perception.default_checkpoint.DEFAULT_CHECKPOINT``.
     seed: Seed of episode 0 (episode i uses ``seed + i``).
     image_size: Rendered image side, pixels (a PPO policy needs its training size).
     metric_every: Steps between IoU / mIoU samples (0: only at the end).
@@ -76,16 +76,20 @@ class EvalConfig(StrictConfig):
         for name in ("scenes", "episodes", "steps"):
             v = getattr(self, name)
             if not (is_int(v) and v > 0):
-                raise ValueError(f"EvalConfig.{name} must be a positive int, got {v!r}")
+                raise ValueError(f"PolicyEvalConfig.{name} must be a positive int, got {v!r}")
         for name in ("metric_every", "video_episodes", "first_scene"):
             v = getattr(self, name)
             if not (is_int(v) and v >= 0):
-                raise ValueError(f"EvalConfig.{name} must be an int >= 0, got {v!r}")
+                raise ValueError(f"PolicyEvalConfig.{name} must be an int >= 0, got {v!r}")
+        if self.mapper not in mapper_names():
+            raise ValueError(
+                f"PolicyEvalConfig.mapper must be one of {list(mapper_names())}, got {self.mapper!r}"
+            )
         if self.mapper == "gpocc" and self.mapper_checkpoint is None:
             object.__setattr__(self, "mapper_checkpoint", DEFAULT_GPOCC_CHECKPOINT)
         if self.mapper == "gpocc" and not Path(self.mapper_checkpoint).is_file():  # type: ignore[arg-type]
             raise FileNotFoundError(
-                f"EvalConfig: mapper='gpocc' needs a GPOcc++ checkpoint; none at {self.mapper_checkpoint!r}"
+                f"PolicyEvalConfig: mapper='gpocc' needs a GPOcc++ checkpoint; none at {self.mapper_checkpoint!r}"
             )
 
     def env_spec(self) -> EnvSpec:
@@ -127,7 +131,7 @@ class EpisodeRecord:
 class EvalResults:
     """All episodes of an evaluation, in the order they ran."""
 
-    config: EvalConfig
+    config: PolicyEvalConfig
     agents: list[str]
     records: list[EpisodeRecord]
 
@@ -159,7 +163,7 @@ def _run_episode(
     episode: int,
     scene_index: int,
     seed: int,
-    cfg: EvalConfig,
+    cfg: PolicyEvalConfig,
     video_path: Path | None,
 ) -> EpisodeRecord:
     t0 = time.perf_counter()
@@ -200,7 +204,7 @@ def _run_episode(
 
 def run_scripted_eval(
     agents: Mapping[str, AgentFactory] | Sequence[str],
-    config: EvalConfig | None = None,
+    config: PolicyEvalConfig | None = None,
 ) -> EvalResults:
     """Run every agent for ``config.episodes`` episodes (see the module docstring).
 
@@ -211,7 +215,7 @@ def run_scripted_eval(
     """
     from tqdm.auto import tqdm
 
-    cfg = config or EvalConfig()
+    cfg = config or PolicyEvalConfig()
     factories = resolve_agents(agents, cfg.deterministic_policies, cfg.trust_pickle)
     pool_spec = ScenePoolSpec(split=cfg.split, count=cfg.scenes, first=cfg.first_scene)
     env = make_env(cfg.env_spec(), pool_spec, render_mode="rgb_array" if cfg.video_episodes else None)

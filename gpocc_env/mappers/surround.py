@@ -1,6 +1,6 @@
 """Per-step surround mappers for the driving env: the oracle and the depth back-projection baseline.
 
-Both implement the :class:`~gpocc_env.mappers.protocol.Mapper` protocol over the outdoor classes
+Both are :class:`~gpocc_env.mappers.base.MapperBase` mappers over the outdoor classes
 (17 channels: empty + SurroundOcc's 16). The map is that of the frames of the latest
 :meth:`~SurroundMapper.update`, the six synchronised surround views of one step: the per-frame
 setting of SurroundOcc's nuScenes protocol (paper, nuScenes experiments), which also keeps moving
@@ -25,27 +25,20 @@ from typing import Literal
 import numpy as np
 
 from gpocc_env.core.classes import OUTDOOR_DYNAMIC_CLASSES, OUTDOOR_NUM_CLASSES, OutdoorClassId
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
-from gpocc_env.mappers.protocol import Frame
-from gpocc_env.mappers.raycast import RayCastConfig, cast_frame
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY, sample_yawed
+from gpocc_env.voxels.trace import RayCastConfig, cast_frame
 
 SurroundLabelSource = Literal["image", "height"]
 
 _HIT_SNAP_M = 1e-3  # as RayCastConfig.hit_snap_m: a point on a voxel face goes to the voxel above it
 
 
-def sample_yawed(scene_grid: VoxelGridSpec, labels: np.ndarray, grid: VoxelGridSpec) -> np.ndarray:
-    """:func:`gpocc_env.scenes.streets.ground_truth.sample_yawed` (imported late: scenes import mappers)."""
-    from gpocc_env.scenes.streets.ground_truth import sample_yawed as sample
-
-    return sample(scene_grid, labels, grid)
-
-
 def _outdoor_rank() -> np.ndarray:
     """``[256]`` uint8 priority rank of each class id (uint8: numpy sorts 8-bit keys with a radix sort)."""
-    from gpocc_env.scenes.streets.ground_truth import OUTDOOR_PRIORITY
-
     rank = np.zeros(256, dtype=np.uint8)
     for r, c in enumerate(OUTDOOR_PRIORITY, start=1):
         rank[c] = r
@@ -53,7 +46,7 @@ def _outdoor_rank() -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class SurroundMapperConfig:
+class SurroundMapperConfig(StrictConfig):
     """Attributes:
     label_source: ``"image"`` (oracle) or ``"height"`` (depth back-projection baseline).
     ground_band_m: Points below this height (world z, metres; the road is z = 0) are ground with ``"height"``.
@@ -81,7 +74,7 @@ class SurroundMapperConfig:
             )
 
 
-class SurroundMapper:
+class SurroundMapper(MapperBase):
     """Back-projects the latest step's surround frames (see the module docstring)."""
 
     num_classes: int = OUTDOOR_NUM_CLASSES
@@ -89,7 +82,7 @@ class SurroundMapper:
     def __init__(self, config: SurroundMapperConfig | None = None, **kwargs: object) -> None:
         if config is not None and kwargs:
             raise ValueError("SurroundMapper: pass either config or keyword arguments, not both")
-        check_known_keys(SurroundMapperConfig, kwargs)
+        SurroundMapperConfig.check_keys(kwargs)
         self.config = config or SurroundMapperConfig(**kwargs)  # type: ignore[arg-type]
         self._rank = _outdoor_rank()
         self._dynamic = np.zeros(256, dtype=bool)
@@ -260,7 +253,7 @@ def _flat_index(grid: VoxelGridSpec, points: np.ndarray) -> np.ndarray:  # point
 
 def _config(label_source: SurroundLabelSource, kwargs: dict[str, object]) -> SurroundMapperConfig:
     """The config of a subclass that fixes ``label_source``; other keys must be config fields."""
-    check_known_keys(SurroundMapperConfig, kwargs)
+    SurroundMapperConfig.check_keys(kwargs)
     if "label_source" in kwargs:
         raise ValueError(
             f"this mapper's label_source is {label_source!r}; use SurroundMapper(label_source=...)"

@@ -10,19 +10,21 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
+from gpocc_env.render.config import RENDER_ZFAR_M, CameraConfig
 from gpocc_env.scenes import SPLITS
-from perception.data.randomize import DomainRandomization
+from perception.data.randomize import DomainRandomization, SequenceDraw
 
 # Splits a data set can be built from: the generator's, and the hand-built foreign scenes
 # (``gpocc_env.scenes.foreign``), which no generator seed makes.
 FOREIGN_SPLIT = "foreign"
+DataSplit = Literal["train", "val", "test", "foreign"]
 
 
 @dataclass(frozen=True)
-class DatasetConfig:
+class DatasetConfig(StrictConfig):
     """What to build and where.
 
     Attributes:
@@ -44,7 +46,7 @@ class DatasetConfig:
             camera height, pitch range and field of view above are replaced by its draws.
     """
 
-    split: str
+    split: DataSplit
     num_scenes: int
     out_dir: str
     first_scene: int = 0
@@ -130,11 +132,24 @@ class DatasetConfig:
         d["randomize"] = None if self.randomize is None else self.randomize.to_dict()
         return d
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> DatasetConfig:
-        """Build from a mapping (a manifest, a CLI); unknown keys are errors."""
-        check_known_keys(cls, d)
-        return cls(**d)
+    def camera(self, draw: SequenceDraw | None = None) -> CameraConfig:
+        """The camera every frame of a sequence is rendered with: the env's rig class (one camera) with
+        the data sets' own values, ``image_size`` square pixels, ``hfov_deg`` and the renderer's far
+        plane :data:`~gpocc_env.render.config.RENDER_ZFAR_M` (20 m; the env's rig clips at 10 m, but
+        the shipped checkpoints were trained and evaluated on data rendered to 20 m); with a domain
+        randomisation ``draw``, its field of view and lights."""
+        size = self.image_size
+        if draw is None:
+            return CameraConfig(width=size, height=size, hfov_deg=self.hfov_deg, zfar=RENDER_ZFAR_M)
+        return CameraConfig(
+            width=size,
+            height=size,
+            hfov_deg=draw.hfov_deg,
+            zfar=RENDER_ZFAR_M,
+            ambient=draw.ambient,
+            key_light_dir=draw.light_dir,
+            key_light_strength=draw.light_strength,
+        )
 
     @property
     def out_path(self) -> Path:

@@ -14,7 +14,7 @@ import dataclasses
 from dataclasses import dataclass, field
 from typing import Any
 
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from perception.losses import LossConfig
 from perception.models.config import GPOccConfig, preset
 
@@ -43,7 +43,7 @@ def drive_model_config(name: str = "gpocc_pp", **overrides: Any) -> GPOccConfig:
 
 
 @dataclass(frozen=True)
-class DriveTrainConfig:
+class DriveTrainConfig(StrictConfig):
     """One training run on a drive data set (:mod:`perception.drive.train`).
 
     Attributes:
@@ -111,8 +111,3 @@ class DriveTrainConfig:
         if out["loss"].get("class_weights") is not None:
             out["loss"]["class_weights"] = list(out["loss"]["class_weights"])
         return out
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> DriveTrainConfig:
-        check_known_keys(cls, d)
-        return cls(**d)

@@ -15,7 +15,6 @@ gives its training image size); explicit arguments win.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -26,8 +25,9 @@ import numpy as np
 import torch
 
 from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES
-from gpocc_env.core.config import check_known_keys
+from gpocc_env.core.config import StrictConfig
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.mappers.base import MapperBase
 from gpocc_env.mappers.protocol import Frame
 from perception.checkpoints import load_checkpoint
 from perception.drive.dataset import resize_views
@@ -40,10 +40,11 @@ from perception.splatting.fields import check_occupancy_threshold, labels_from_p
 logger = logging.getLogger(__name__)
 
 DEFAULTS_KEY = "surround_mapper_defaults"  # where a drive checkpoint's extra keeps its mapper settings
+DRIVE_CHECKPOINT_NAME = "gpocc_pp_drive.pt"  # the shipped GPOcc++ of the streets (assets/checkpoints/)
 
 
 @dataclass(frozen=True)
-class SurroundGPOccConfig:
+class SurroundGPOccConfig(StrictConfig):
     """Attributes:
     image_size: ``(width, height)`` the views are resized to before the model (None: as rendered).
     fusion: What the fusion sees (:data:`perception.drive.surround.FusionUse`; ``"full"`` is the model).
@@ -73,22 +74,11 @@ class SurroundGPOccConfig:
                 f"SurroundGPOccConfig.observed_margin_m must be >= 0, got {self.observed_margin_m}"
             )
 
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> SurroundGPOccConfig:
-        check_known_keys(cls, d)
-        return cls(**d)
 
-    def to_dict(self) -> dict[str, Any]:
-        out = dataclasses.asdict(self)
-        out["image_size"] = None if self.image_size is None else list(self.image_size)
-        return out
-
-
-class SurroundGPOccMapper:
-    """GPOcc++ on the surround rig (see the module docstring); a :class:`~gpocc_env.mappers.protocol.Mapper`."""
+class SurroundGPOccMapper(MapperBase):
+    """GPOcc++ on the surround rig (see the module docstring)."""
 
     num_classes: int = OUTDOOR_NUM_CLASSES
-    needs_labels: bool = False
 
     def __init__(self, model: GPOccModel, config: SurroundGPOccConfig | None = None) -> None:
         if model.config.class_set != "outdoor":
@@ -190,7 +180,7 @@ class SurroundGPOccMapper:
         return self._grid if region is None else region
 
 
-class LazySurroundGPOccMapper:
+class LazySurroundGPOccMapper(MapperBase):
     """A :class:`SurroundGPOccMapper` whose checkpoint is read at first use (``reset``), as
     :class:`gpocc_env.mappers.lazy_gpocc.LazyGPOccMapper` does for the indoor mapper (an env built in
     a vector-env parent must not run torch before its workers fork).
@@ -201,7 +191,6 @@ class LazySurroundGPOccMapper:
     """
 
     num_classes: int = OUTDOOR_NUM_CLASSES
-    needs_labels: bool = False
 
     def __init__(self, checkpoint: str | Path, device: str = "cpu", **fields: Any) -> None:
         path = Path(checkpoint)
@@ -223,7 +212,7 @@ class LazySurroundGPOccMapper:
 
     def build(self) -> SurroundGPOccMapper:
         if self._mapper is None:
-            from gpocc_env.mappers.lazy_gpocc import use_one_thread_if_forked
+            from perception.mapping.lazy import use_one_thread_if_forked
 
             use_one_thread_if_forked()
             path, device, fields = self._args
@@ -248,3 +237,20 @@ class LazySurroundGPOccMapper:
     def close(self) -> None:
         if self._mapper is not None:
             self._mapper.close()
+
+
+def make_surround_gpocc_mapper(
+    checkpoint: str | Path | None = None, **kwargs: Any
+) -> LazySurroundGPOccMapper:
+    """``mapper="gpocc"`` of ``GPOcc/Drive-v0`` (the entry point ``gpocc_env.street_mappers`` names).
+
+    Args:
+        checkpoint: A drive checkpoint (default: the shipped ``assets/checkpoints/gpocc_pp_drive.pt``).
+        **kwargs: ``device`` and :class:`SurroundGPOccConfig` fields; the checkpoint's
+            ``surround_mapper_defaults`` fill the others.
+    """
+    if checkpoint is None:
+        from assets import asset_path
+
+        checkpoint = asset_path("checkpoints", DRIVE_CHECKPOINT_NAME)
+    return LazySurroundGPOccMapper(checkpoint, **kwargs)

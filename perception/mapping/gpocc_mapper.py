@@ -18,7 +18,11 @@ Culling (``cull_outside_grid``, on by default; not in the paper): a frame Gaussi
 (:func:`~perception.splatting.ellipsoid.reaches_grid`) misses the scene grid grown by one voxel puts
 nothing on the grid, so it is dropped before fusion. On this project's scenes 30-39 % of the memory
 lay outside the grid without it (predictions through doors and windows, beyond the scene's bounds),
-and every later step paid for them in the memory's fusion and budget.
+and every later step paid for them in the memory's fusion and budget. When the memory's budget
+cells are the scene grid's voxels, they are held in its dense table (:mod:`perception.memory.
+cell_table`) over the grid grown by ``DENSE_CELL_MARGIN`` (16) voxels, and culling also drops the
+frame Gaussians whose means lie beyond that margin (none did in the shipped models' episodes: the
+farthest mean of a kept Gaussian lay 8 voxels out).
 
 Free-space carving (``free_space_carving``, off by default; not in the paper, training-free): before
 a frame's Gaussians are fused, the memory Gaussians whose means that frame saw as free space - more
@@ -56,114 +60,42 @@ that changes ``mapper.memory`` directly must call :meth:`invalidate` (and, in th
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import torch
 import torch.nn.functional as F
 
-from gpocc_env.core.config import check_known_keys
 from gpocc_env.core.grid import VoxelGridSpec
+from gpocc_env.mappers.base import MapperBase
 from gpocc_env.mappers.protocol import Frame
+from perception.checkpoints import load_checkpoint
+from perception.mapping.config import GPOccMapperConfig
 from perception.mapping.field import OccupancyField
 from perception.mapping.frustum import frustum_observed_indices, in_free_space
-from perception.memory import GaussianMemory, MemoryConfig
+from perception.memory import GaussianMemory
 from perception.memory.fusion import merge_consecutive
 from perception.models.gpocc import GPOccModel
 from perception.splatting.ellipsoid import ellipsoid_fields, reaches_grid
 from perception.splatting.fields import (
-    check_occupancy_threshold,
     compose_probabilities,
     labels_from_probabilities,
 )
 
 logger = logging.getLogger(__name__)
 
-OccupancyFieldMode = Literal["incremental", "splat"]
-OCCUPANCY_FIELD_MODES: tuple[str, ...] = ("incremental", "splat")
+# Voxels around the scene grid whose cells the memory indexes densely (culling): a frame Gaussian
+# whose mean lies farther out reaches the grid only with a box over 16 voxels (1.28 m at 0.08 m);
+# none of the shipped models' frames on the apartment had a mean more than 8 voxels out
+DENSE_CELL_MARGIN: int = 16
 
 
-@dataclass(frozen=True)
-class GPOccMapperConfig:
-    """Attributes:
-    memory: Settings of the Gaussian memory (merge radius 0.02 m, 3 neighbours, gamma 0.1).
-    image_size: ``(height, width)`` the frames are resized to before the model (intrinsics scaled
-        alike), or None to use them as they come (each side must then suit the model: a
-        multiple of 4 * fusion_pool).
-    observed_margin: Metres behind the predicted surface still counted as observed.
-    anchors_per_ray: Gaussians kept per ray (each the moment merge of ``K / n`` consecutive
-        anchors; module docstring), or None for all K (the paper). Must divide K; needs the model's
-        Gaussians unpruned (``prune_tau`` 0), so that every ray has its K anchors.
-    cull_outside_grid: Drop the frame Gaussians that cannot reach the scene grid before fusion
-        (module docstring); False keeps every Gaussian, as the paper's memory does.
-    occupancy_field: ``"incremental"`` (default): the running field of the memory's changes,
-        ellipsoid cut-off; ``"splat"``: the reference, a from-scratch cube splat per query (module
-        docstring).
-    free_space_carving: Remove memory Gaussians each new frame sees as free space (module docstring).
-    carving_margin: Metres in front of the predicted surface a mean must lie to be carved.
-    occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
-        a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
-        ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
-        labels_from_probabilities`; calibrated on the train split by
-        ``benchmarks/embodied_calibration.py``). :meth:`GPOccMapper.occupancy` is the same either way.
-    """
-
-    memory: MemoryConfig = field(default_factory=MemoryConfig)
-    image_size: tuple[int, int] | None = None
-    observed_margin: float = 0.08
-    anchors_per_ray: int | None = None
-    occupancy_field: OccupancyFieldMode = "incremental"
-    cull_outside_grid: bool = True
-    free_space_carving: bool = False
-    carving_margin: float = 0.24
-    occupancy_threshold: float | None = None
-
-    def __post_init__(self) -> None:
-        if self.image_size is not None:
-            size = tuple(int(s) for s in self.image_size)
-            if len(size) != 2 or min(size) <= 0 or size[0] % 8 or size[1] % 8:
-                raise ValueError(
-                    f"GPOccMapperConfig.image_size must be (H, W), multiples of 8, got {self.image_size}"
-                )
-            object.__setattr__(self, "image_size", size)
-        if not isinstance(self.cull_outside_grid, bool):
-            raise ValueError(
-                f"GPOccMapperConfig.cull_outside_grid must be a bool, got {self.cull_outside_grid!r}"
-            )
-        if not isinstance(self.free_space_carving, bool):
-            raise ValueError(
-                f"GPOccMapperConfig.free_space_carving must be a bool, got {self.free_space_carving!r}"
-            )
-        if not self.carving_margin >= 0:
-            raise ValueError(f"GPOccMapperConfig.carving_margin must be >= 0, got {self.carving_margin}")
-        check_occupancy_threshold(self.occupancy_threshold, "GPOccMapperConfig.occupancy_threshold")
-        if self.observed_margin < 0:
-            raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
-        n = self.anchors_per_ray
-        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
-            raise ValueError(f"GPOccMapperConfig.anchors_per_ray must be None or an int >= 1, got {n!r}")
-        if self.occupancy_field not in OCCUPANCY_FIELD_MODES:
-            raise ValueError(
-                f"GPOccMapperConfig.occupancy_field must be one of {OCCUPANCY_FIELD_MODES}, "
-                f"got {self.occupancy_field!r}"
-            )
-
-    @classmethod
-    def from_dict(cls, d: dict[str, Any]) -> GPOccMapperConfig:
-        """Build from a mapping; unknown keys are errors."""
-        check_known_keys(cls, d)
-        kwargs = dict(d)
-        if isinstance(kwargs.get("memory"), dict):
-            kwargs["memory"] = MemoryConfig.from_dict(kwargs["memory"])
-        return cls(**kwargs)
-
-
-class GPOccMapper:
+class GPOccMapper(MapperBase):
     """Implements :class:`gpocc_env.mappers.protocol.Mapper` with a GPOcc / GPOcc++ model.
 
     Args:
@@ -185,7 +117,10 @@ class GPOccMapper:
         self.memory = GaussianMemory(self.config.memory, device=self.device, track_changes=self.incremental)
         self._grid: VoxelGridSpec | None = None
         self._observed = np.zeros(0, dtype=bool)  # [X*Y*Z] scene grid, frustum evidence
-        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
+        m = self.config.splat_radius_sigmas
+        splat = self.model.config.splat
+        self.splat = splat if m is None else dataclasses.replace(splat, radius_sigmas=float(m))
+        self.field = OccupancyField(self.splat, self.config.occupancy_threshold)
         self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
         self.steps = 0
 
@@ -208,8 +143,6 @@ class GPOccMapper:
             device: "cpu" or a CUDA device.
             config: Mapper settings; or give its fields as keyword arguments (``image_size=(128, 128)``).
         """
-        from perception.checkpoints import load_checkpoint  # checkpoints imports the model package
-
         if config is not None and kwargs:
             raise ValueError(
                 "GPOccMapper.from_checkpoint: pass either config or its fields as keywords, not both"
@@ -226,7 +159,7 @@ class GPOccMapper:
         """Start an episode on ``scene_grid``: empty memory, empty cache, nothing observed."""
         self._grid = scene_grid
         self._observed = np.zeros(scene_grid.num_voxels, dtype=bool)
-        self.memory.reset(cell_origin=self._budget_cell_origin(scene_grid))
+        self.memory.reset(*self._budget_cells(scene_grid))
         self.field.reset(scene_grid)
         self.model.reset_stream()
         self.invalidate()
@@ -240,9 +173,11 @@ class GPOccMapper:
         frames = sorted(frames, key=lambda f: f.camera_index)  # a stable view order for the cache
         images, intrinsics, poses, depth, intr_objs = self._batch(frames)
         sensor = self.model.config.prior == "sensor_depth"
-        splat = self.model.config.splat
+        splat = self.splat
         with torch.inference_mode():
-            out = self.model.stream_step(images, intrinsics, poses, depth if sensor else None)
+            out = self.model.stream_step(
+                images, intrinsics, poses, depth if sensor else None, window=self.config.stream_window
+            )
         self.invalidate()
         for v, frame in enumerate(frames):
             cam_to_world = np.asarray(frame.cam_to_world, dtype=np.float64)
@@ -256,7 +191,8 @@ class GPOccMapper:
             if self._ray_group > 1:
                 frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
             if self.config.cull_outside_grid:  # one voxel of margin: the merge radius is smaller
-                frame_gaussians = frame_gaussians[reaches_grid(frame_gaussians, grid, splat, 1)]
+                keep = reaches_grid(frame_gaussians, grid, splat, 1)
+                frame_gaussians = frame_gaussians[keep & self.memory.in_cell_box(frame_gaussians.means)]
             self.memory.update(frame_gaussians)
             idx = frustum_observed_indices(  # the evidence only grows: test the voxels not yet observed
                 grid,
@@ -319,7 +255,7 @@ class GPOccMapper:
         self.model.reset_stream()
         self.memory.reset()
         self.invalidate()
-        self.field = OccupancyField(self.model.config.splat, self.config.occupancy_threshold)
+        self.field = OccupancyField(self.splat, self.config.occupancy_threshold)
         self._grid = None
         self._observed = np.zeros(0, dtype=bool)
 
@@ -332,13 +268,25 @@ class GPOccMapper:
             self.field.rebuild(self.memory.gaussians)
 
     # --- internals ------------------------------------------------------------------------------------
-    def _budget_cell_origin(self, grid: VoxelGridSpec) -> np.ndarray | None:
-        """The scene grid's origin when its voxels can be the memory's budget cells (same size, axis-aligned)."""
+    def _budget_cells(self, grid: VoxelGridSpec) -> tuple[np.ndarray | None, tuple[int, int, int] | None]:
+        """The memory's budget cells: ``(origin, box)`` for :meth:`GaussianMemory.reset`.
+
+        When the scene grid's voxels can be the budget cells (same size, axis-aligned), the cells are
+        the grid grown by :data:`DENSE_CELL_MARGIN` voxels on every side, in the memory's dense
+        table (culling then also drops the frame Gaussians whose means lie beyond that margin);
+        otherwise the world lattice and the cell hashes.
+        """
         aligned = np.allclose(grid.rotation, np.eye(3))
         if aligned and math.isclose(grid.voxel_size, self.config.memory.cell_size, rel_tol=1e-9):
-            return grid.origin
+            memory = self.config.memory
+            dense = memory.mode == "bounded" and memory.cell_size >= 2.0 * memory.merge_radius
+            if not (self.config.cull_outside_grid and dense):  # the table serves the search too
+                return grid.origin, None
+            m = DENSE_CELL_MARGIN
+            box = tuple(int(n) + 2 * m for n in grid.shape)
+            return grid.origin - m * grid.voxel_size, box
         logger.info("memory budget cells stay on the world lattice (scene grid %s)", grid)
-        return None
+        return None, None
 
     def _check_ray_budget(self) -> int:
         """Anchors merged into each kept one (1: all kept); checks the model can be budgeted per ray."""
@@ -371,7 +319,7 @@ class GPOccMapper:
 
     def _probabilities(self, grid: VoxelGridSpec) -> np.ndarray:  # -> [X, Y, Z, 12] float32, cached
         def splat() -> np.ndarray:
-            config = self.model.config.splat
+            config = self.splat
             if not self.incremental:
                 return self.memory.occupancy(grid, config).float().cpu().numpy()
             if grid == self._grid:

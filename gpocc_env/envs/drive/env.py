@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, ClassVar
 
@@ -10,6 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from gpocc_env.core.classes import OUTDOOR_NUM_CLASSES
+from gpocc_env.core.frame import Frame
 from gpocc_env.core.grid import VoxelGridSpec
 from gpocc_env.core.limits import MAX_OUTDOOR_SCENE_EXTENT_M
 from gpocc_env.envs.drive.collisions import CollisionChecker
@@ -18,10 +20,9 @@ from gpocc_env.envs.drive.rig import NUSCENES_RIG, camera_poses
 from gpocc_env.envs.drive.scenes import LoadedStreets, load_streets
 from gpocc_env.envs.drive.vehicle import EgoState, bicycle_step, pure_pursuit
 from gpocc_env.envs.drive.views import bev_from_labels, composite
-from gpocc_env.mappers.protocol import Frame, Mapper, occupancy_labels
-from gpocc_env.mappers.surround import DepthBackprojectionMapper, SurroundOracleMapper
+from gpocc_env.mappers.base import MapperBase
+from gpocc_env.mappers.registry import make_mapper
 from gpocc_env.metrics.occupancy import OccupancyMetrics
-from gpocc_env.render.config import RenderConfig
 from gpocc_env.render.renderer import SceneRenderer
 from gpocc_env.scenes.streets.actors import TrafficState
 from gpocc_env.scenes.streets.network import Polyline, wrap_angle
@@ -31,7 +32,6 @@ ROUTE_START_M = 6.0  # the ego starts at least this far along its route (past th
 ROUTE_START_SPREAD_M = 24.0  # ... and up to this much farther (uniform), along the first road segment
 ROUTE_END_MARGIN_M = 3.0  # the route is complete this close to its end
 _LANE_FOLLOW_ACCEL = (0.0, 1.0, -1.0)  # discrete actions: keep speed, accelerate, brake (x max accel / brake)
-_CULL_TILE_M = 8.0  # frustum-culling cell of the street scenes (2 m, the indoor default, costs more to test)
 
 
 class DriveEnv(gym.Env):
@@ -148,11 +148,11 @@ class DriveEnv(gym.Env):
             raise ValueError("DriveEnv: pass either config or keyword arguments, not both")
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"DriveEnv: render_mode must be None or 'rgb_array', got {render_mode!r}")
-        self.config = config if config is not None else DriveConfig.from_kwargs(kwargs)
+        self.config = config if config is not None else DriveConfig.from_dict(kwargs)
         self.render_mode = render_mode
         cfg = self.config
-        self.mapper: Mapper | None = self._make_mapper()
-        self._needs_labels = bool(getattr(self.mapper, "needs_labels", False))
+        self.mapper: MapperBase | None = self._make_mapper()
+        self._needs_labels = self.mapper is not None and self.mapper.needs_labels
         n, h, w = len(NUSCENES_RIG), cfg.camera.height, cfg.camera.width
         grid = cfg.ego_grid
         if cfg.vehicle.mode == "continuous":
@@ -302,7 +302,7 @@ class DriveEnv(gym.Env):
         if self.mapper is None:
             raise RuntimeError("DriveEnv.prediction: the env has no mapper")
         if self._pred is None:
-            self._pred = np.asarray(occupancy_labels(self.mapper, self.ego_grid()), dtype=np.uint8)
+            self._pred = np.asarray(self.mapper.labels(self.ego_grid()), dtype=np.uint8)
         return self._pred
 
     def bev(self) -> np.ndarray:
@@ -322,25 +322,16 @@ class DriveEnv(gym.Env):
         return 1 if self._ego.speed < 8.0 else 0
 
     # --- internals ----------------------------------------------------------------------------
-    def _make_mapper(self) -> Mapper | None:
+    def _make_mapper(self) -> MapperBase | None:
         spec, kwargs = self.config.mapper, dict(self.config.mapper_kwargs)
-        if spec is None:
-            if kwargs:
-                raise ValueError("DriveEnv: mapper_kwargs need a mapper")
-            return None
-        if spec == "oracle":
-            return SurroundOracleMapper(**kwargs)
-        if spec == "backprojection":
-            return DepthBackprojectionMapper(**kwargs)
-        if spec == "gpocc":  # imports the perception package here, reads the checkpoint at first use
-            from gpocc_env.mappers.surround_gpocc import make_surround_gpocc
-
-            return make_surround_gpocc(**kwargs)
-        if kwargs:
+        if spec is None and kwargs:
+            raise ValueError("DriveEnv: mapper_kwargs need a mapper")
+        if spec is not None and not isinstance(spec, str) and kwargs:
             raise ValueError("DriveEnv: mapper_kwargs need a mapper name, not an instance")
-        if not isinstance(spec, Mapper):
-            raise ValueError(f"DriveEnv: mapper {spec!r} does not implement the mapper protocol")
-        return spec
+        try:
+            return make_mapper(spec, family="street", **kwargs)
+        except ValueError as exc:
+            raise ValueError(f"DriveEnv: {exc}") from exc
 
     def _pick_route(self, loaded: LoadedStreets) -> Polyline:
         """A route whose start is clear of the traffic at t = 0 (at most 20 draws, then the last one)."""
@@ -397,10 +388,7 @@ class DriveEnv(gym.Env):
     def _renderer(self, hfov: float) -> SceneRenderer:
         if hfov not in self._renderers:
             assert self._loaded is not None
-            cam = self.config.camera
-            render = RenderConfig(
-                width=cam.width, height=cam.height, hfov_deg=hfov, zfar=cam.zfar, cull_tile_m=_CULL_TILE_M
-            )
+            render = dataclasses.replace(self.config.camera, hfov_deg=hfov)  # the rig camera's field of view
             self._renderers[hfov] = SceneRenderer(self._loaded.streets.scene, render)
         return self._renderers[hfov]
 
