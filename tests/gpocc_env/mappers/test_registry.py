@@ -46,7 +46,8 @@ class _Plain:
 
 def test_names_come_from_the_table_and_the_installed_entry_points():
     assert {"oracle", "gpocc"} <= set(mapper_names())  # gpocc: the perception package's entry point
-    assert set(mapper_names("street")) == {"oracle", "backprojection"}
+    # gpocc: the perception package's street entry point (perception.drive.mapper)
+    assert set(mapper_names("street")) == {"oracle", "backprojection", "gpocc"}
     assert ENTRY_POINT_GROUPS["indoor"] == "gpocc_env.mappers"
 
 
