@@ -134,7 +134,9 @@ class DriveConfig(StrictConfig):
         camera: Image size and far plane of the six cameras.
         vehicle: Dynamics and action mode.
         reward: Reward weights.
-        mapper: ``"oracle"``, ``"backprojection"`` (:mod:`gpocc_env.mappers.surround`), None (no map: no
+        mapper: ``"oracle"``, ``"backprojection"`` (:mod:`gpocc_env.mappers.surround`), ``"gpocc"`` (the
+            learned GPOcc++ of :mod:`perception.drive.mapper`, registered by the perception package; the
+            shipped checkpoint unless ``mapper_kwargs`` names one), None (no map: no
             ``bev`` / ``occupancy`` and no occupancy reward), or an object implementing the mapper
             protocol over the 17 outdoor classes.
         mapper_kwargs: Arguments of the named mapper.
