@@ -198,7 +198,7 @@ class GaussianMemory:
             keep = nearest_k_per_group(mem_idx, dist, cfg.max_neighbours)
             mem_idx, new_idx = mem_idx[keep], new_idx[keep]
             fused_slots, target = torch.unique(mem_idx, return_inverse=True)
-            fused_cells = fused_slots  # (empty) the table's cells of the fused means
+            fused_cells = torch.empty(0, dtype=torch.long, device=self.device)  # table path: their cells
             if fused_slots.numel():
                 fused = fuse_into_memory(self._store.read(fused_slots), new[new_idx], target, cfg.gamma)
                 self._store.write(fused_slots, fused)

@@ -36,6 +36,7 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians.gaussians import Gaussians
 from perception.splatting.config import SplatConfig
 from perception.splatting.fields import NUM_FIELD_CHANNELS, TorchGrid, check_inputs, mixture_weights
+from perception.splatting.splat import _grid_axes, _precision
 
 RUNNING_FIELD_CHANNELS: int = NUM_FIELD_CHANNELS + 1  # float32 (L, W, S) + the pair count
 _CHUNK = 16384  # Gaussians per pass: ~1M pairs (~100 MB of float64 pair values) at most
@@ -46,12 +47,9 @@ def _grid_frame(
 ) -> tuple[Tensor, Tensor, Tensor | None]:  # -> ([N, 3] grid coordinates, [N, 3] sigmas, [N, 3, 3] | None)
     """The means in grid coordinates, the std devs along the grid axes and (``precision``) the
     precision matrices, all in voxel units, from one rotation of the Gaussians' axes."""
-    u = ((g.means - tg.origin) @ tg.rotation) / tg.voxel_size
-    Rl = tg.rotation.T @ g.rotation_matrices()  # Gaussian axes in the grid frame
-    s = (g.scales / tg.voxel_size).unsqueeze(-2)
-    sigma = (Rl * s).square().sum(-1).sqrt()
-    A = (Rl / s.square()) @ Rl.transpose(-1, -2) if precision else None
-    return u, sigma, A
+    u, Rl = _grid_axes(g, tg)  # one rotation of the axes serves the box and the precision
+    sigma = (Rl * (g.scales / tg.voxel_size).unsqueeze(-2)).square().sum(-1).sqrt()
+    return u, sigma, _precision(Rl, g.scales, tg) if precision else None
 
 
 def _box(

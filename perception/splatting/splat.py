@@ -116,10 +116,19 @@ def _quadratic_features(g: Gaussians, tg: TorchGrid) -> tuple[Tensor, Tensor]:
         ``(u [N, 3], A [N, 3, 3])``: continuous grid coordinates of the means and precisions in grid
         (voxel) units.
     """
+    u, Rl = _grid_axes(g, tg)
+    return u, _precision(Rl, g.scales, tg)
+
+
+def _grid_axes(g: Gaussians, tg: TorchGrid) -> tuple[Tensor, Tensor]:  # -> ([N, 3] voxels, [N, 3, 3])
+    """The means in continuous grid coordinates and the Gaussians' axes in the grid frame."""
     u = ((g.means - tg.origin) @ tg.rotation) / tg.voxel_size
-    Rl = tg.rotation.T @ g.rotation_matrices()  # Gaussian axes in the grid frame
-    A = (Rl * (tg.voxel_size / g.scales).square().unsqueeze(-2)) @ Rl.transpose(-1, -2)
-    return u, A
+    return u, tg.rotation.T @ g.rotation_matrices()
+
+
+def _precision(Rl: Tensor, scales: Tensor, tg: TorchGrid) -> Tensor:  # [N, 3, 3], [N, 3] -> [N, 3, 3]
+    """The precision matrices in grid (voxel) units from the axes in the grid frame and the scales."""
+    return (Rl * (tg.voxel_size / scales).square().unsqueeze(-2)) @ Rl.transpose(-1, -2)
 
 
 def _features(u: Tensor, A: Tensor, base: Tensor) -> Tensor:  # -> [K, 10]
