@@ -31,7 +31,7 @@ from perception.drive.surround import stream_clip
 from perception.losses import LossConfig, total_loss
 from perception.losses.focal import class_weights_from_frequencies
 from perception.models import GPOccModel
-from perception.training.schedule import batch_indices, lr_factor
+from perception.training.schedule import batch_indices, last_step_of_run, lr_factor
 from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
 
 logger = logging.getLogger(__name__)
@@ -107,11 +107,7 @@ class DriveTrainer:
 
     def run(self) -> Path:
         c = self.config
-        end = (
-            c.total_steps
-            if c.max_steps_this_run is None
-            else min(c.total_steps, self.step + c.max_steps_this_run)
-        )
+        end = last_step_of_run(c.total_steps, self.step, c.max_steps_this_run)
         self.out_dir.mkdir(parents=True, exist_ok=True)
         t0, s0 = time.perf_counter(), self.step
         with open(self.log_path, "a") as log:

@@ -39,7 +39,7 @@ from perception.losses import LossConfig, depth_huber_loss, total_loss
 from perception.models import GPOccModel
 from perception.training.config import OccupancyTrainConfig
 from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
-from perception.training.schedule import batch_indices, lr_factor
+from perception.training.schedule import batch_indices, last_step_of_run, lr_factor
 from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
 
 logger = logging.getLogger(__name__)
@@ -259,11 +259,7 @@ class Trainer:
 
     def run(self) -> Path:
         c = self.config
-        end = (
-            c.total_steps
-            if c.max_steps_this_run is None
-            else min(c.total_steps, self.step + c.max_steps_this_run)
-        )
+        end = last_step_of_run(c.total_steps, self.step, c.max_steps_this_run)
         bar = tqdm(
             total=c.total_steps,
             initial=self.step,

@@ -16,6 +16,11 @@ import math
 import numpy as np
 
 
+def last_step_of_run(total_steps: int, step: int, max_steps_this_run: int | None) -> int:
+    """The step a (resumed) run stops at: the schedule's end, or ``max_steps_this_run`` from ``step``."""
+    return total_steps if max_steps_this_run is None else min(total_steps, step + max_steps_this_run)
+
+
 def lr_factor(step: int, stage_length: int, warmup: int, min_ratio: float) -> float:
     """Multiplier of the peak lr at ``step`` (0-based) of a stage of ``stage_length`` steps."""
     if stage_length <= 0:
