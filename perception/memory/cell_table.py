@@ -26,8 +26,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from perception.memory.neighbours import ball_cells
+
 _EMPTY = -1
-_CORNERS = torch.tensor([[(c >> 2) & 1, (c >> 1) & 1, c & 1] for c in range(8)], dtype=torch.bool)
 
 
 class DenseCellTable:
@@ -88,16 +89,10 @@ class DenseCellTable:
         Returns:
             ``(point_index [P], member [P])``: one row per (point, member of a touched cell).
         """
-        p = points.double()
-        lo = torch.floor((p - radius - self.origin) / self.cell).long()
-        hi = torch.floor((p + radius - self.origin) / self.cell).long()
-        corners = _CORNERS.to(self.device)
-        cells = torch.where(corners.unsqueeze(0), hi.unsqueeze(1), lo.unsqueeze(1))  # [N, 8, 3]
-        # a corner that takes "hi" on an axis where hi == lo repeats another; cells off the box are empty
-        keep = ~(corners.unsqueeze(0) & (hi == lo).unsqueeze(1)).any(-1)
-        keep &= ((cells >= 0) & (cells < self._dims)).all(-1)
-        point = torch.arange(p.shape[0], device=self.device).unsqueeze(1).expand(-1, 8)[keep]
-        members = self.rows[(cells[keep] * self._strides).sum(-1)]  # [Q, budget]
+        point, cells = ball_cells(points, radius, self.cell, self.origin)
+        on_box = ((cells >= 0) & (cells < self._dims)).all(-1)  # cells off the box hold no member
+        point, cells = point[on_box], cells[on_box]
+        members = self.rows[(cells * self._strides).sum(-1)]  # [Q, budget]
         valid = members >= 0
         return point.unsqueeze(1).expand(-1, self.budget)[valid], members[valid].long()
 

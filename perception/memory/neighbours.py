@@ -20,13 +20,18 @@ def search_cell_keys(points: Tensor, cell: float) -> Tensor:  # [N, 3] world -> 
     return cell_keys(torch.floor(points.double() / cell).long())
 
 
-def ball_cell_keys(points: Tensor, radius: float, cell: float) -> tuple[Tensor, Tensor]:
-    """Keys of the (at most 8) cells of edge ``cell >= 2 radius`` that the balls touch.
+def ball_cells(
+    points: Tensor,  # [N, 3] world
+    radius: float,
+    cell: float,
+    origin: Tensor | None = None,  # [3] float64 world corner of cell (0, 0, 0); None: the world origin
+) -> tuple[Tensor, Tensor]:
+    """The (at most 8) cells of edge ``cell >= 2 radius`` that the balls touch.
 
     Returns:
-        ``(point_index [Q], key [Q])``: one row per distinct (point, cell).
+        ``(point_index [Q], cells [Q, 3] int64)``: one row per distinct (point, cell).
     """
-    p = points.double()
+    p = points.double() if origin is None else points.double() - origin
     lo = torch.floor((p - radius) / cell).long()
     hi = torch.floor((p + radius) / cell).long()
     corners = torch.tensor(
@@ -36,7 +41,17 @@ def ball_cell_keys(points: Tensor, radius: float, cell: float) -> tuple[Tensor, 
     # A corner that picks "hi" on an axis where hi == lo repeats another corner: drop it.
     distinct = ~(corners.unsqueeze(0) & (hi == lo).unsqueeze(1)).any(dim=-1)  # [N, 8]
     point_index = torch.arange(points.shape[0], device=points.device).unsqueeze(1).expand(-1, 8)[distinct]
-    return point_index, cell_keys(cells[distinct])
+    return point_index, cells[distinct]
+
+
+def ball_cell_keys(points: Tensor, radius: float, cell: float) -> tuple[Tensor, Tensor]:
+    """Keys of the (at most 8) cells of edge ``cell >= 2 radius`` that the balls touch.
+
+    Returns:
+        ``(point_index [Q], key [Q])``: one row per distinct (point, cell).
+    """
+    point_index, cells = ball_cells(points, radius, cell)
+    return point_index, cell_keys(cells)
 
 
 def radius_pairs(
