@@ -216,6 +216,8 @@ def run_scene(scene: str, steps: int, render_every: int, torch_profile: int, map
             "iou": info.get("iou"),
             "miou": info.get("miou"),
             "explored_ratio": info.get("explored_ratio"),
+            "keyframes": int(base.mapper.keyframes),
+            "mapper_steps": int(base.mapper.steps),
         }
         _print(result)
         return result
@@ -229,7 +231,8 @@ def _print(r: dict) -> None:
         f"\nscene {r['scene']}: {r['steps']} steps, {r['steps_per_s']:.2f} env steps/s "
         f"(mean {r['mean_step_ms']:.1f} ms/step); step time at the last 50 / steps 50-100: "
         f"{r['growth_late_vs_early']:.2f}x; explored {r['explored_ratio']:.2f}, "
-        f"IoU {100 * r['iou']:.1f} / mIoU {100 * r['miou']:.1f} on the observed voxels"
+        f"IoU {100 * r['iou']:.1f} / mIoU {100 * r['miou']:.1f} on the observed voxels; "
+        f"{r['keyframes']} of the {r['mapper_steps']} steps integrated (keyframes)"
     )
     print(f"  {'part':16s} {'steps 50-100':>14s} {'last 50':>10s}   (ms/step)")
     for name in (*PARTS, "other", "step"):

@@ -4,10 +4,14 @@ Rows: the shipped GPOcc++ drive checkpoint with its fusion as trained (the six v
 attend to each other and to the cached past steps), the same checkpoint with the fusion restricted
 at inference (views of the step only; each view alone = multi-view fusion off; these are inference
 ablations of one checkpoint, not trained ablations), the depth back-projection baseline and the
-oracle (:mod:`gpocc_env.mappers.surround`). Scored by :mod:`perception.drive.evaluate`.
+oracle (:mod:`gpocc_env.mappers.surround`). ``--trained-without-fusion CKPT`` adds the trained
+ablation: a model trained with the fusion off (``--model '{"fusion": "none"}'``: each view alone, no
+temporal cache), with the same data, steps, seed and every other setting as the shipped one, and the
+per-sequence difference of the shipped model minus it. Scored by :mod:`perception.drive.evaluate`.
 
     PYOPENGL_PLATFORM=egl OMP_NUM_THREADS=1 .venv/bin/python benchmarks/drive_eval.py \
-        --data /work/gpocc_data/drive/val --out benchmarks/results/drive.md
+        --data /work/gpocc_data/drive/val --out benchmarks/results/drive.md \
+        --trained-without-fusion /work/gpocc_data/drive/run_fusion_none/model.pt
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ ROWS = {
     "gpocc": "GPOcc++ (shipped checkpoint; fusion: 6 views + temporal cache)",
     "multiview": "GPOcc++, same checkpoint, inference without the temporal cache (6 views of the step)",
     "per_view": "GPOcc++, same checkpoint, multi-view fusion off at inference (each view alone)",
+    "trained_no_fusion": "GPOcc++ trained with the fusion off (each view alone; same data, steps and seed)",
     "backprojection": "Depth back-projection (rendered depth, class by height)",
     "oracle": "Oracle (rendered depth + rendered labels)",
 }
@@ -40,8 +45,10 @@ Written by `benchmarks/drive_eval.py` (command below). Held-out streets: the val
 views of a step streamed through each mapper; every voxel of the step's ego grid is scored (100 x 100
 x 16 at 0.5 m unless the data set was built with `--ego-grid surroundocc`), confusion counts summed
 over all steps before the ratios (`perception.drive.evaluate`). Percentages. The rows "same
-checkpoint ... at inference" restrict the trained fusion at inference; they are not trained
-ablations (no second training run was affordable on this CPU). For scale only: the paper reports
+checkpoint ... at inference" restrict the trained fusion at inference; the row "trained with the
+fusion off" is the trained ablation: a second model trained from the same seed on the same data for
+the same steps with `fusion` none (`python -m perception.drive.train ... --model '{"fusion":
+"none"}'`). Spreads are over the held-out sequences (paired by sequence). For scale only: the paper reports
 33.28 IoU / 20.78 mIoU for GPOcc++ on nuScenes (other data, another backbone, 20 epochs on GPUs).
 """
 
@@ -52,16 +59,31 @@ def main(argv: list[str] | None = None) -> int:
         "--data", required=True, help="held-out drive data set (python -m perception.data.drive --split val)"
     )
     p.add_argument("--checkpoint", default=str(ASSETS_DIR / "checkpoints" / DRIVE_CHECKPOINT_NAME))
+    p.add_argument(
+        "--trained-without-fusion",
+        default=None,
+        help="checkpoint of the model trained with fusion none (adds the trained ablation row)",
+    )
     p.add_argument("--max-sequences", type=int, default=None)
-    p.add_argument("--rows", nargs="+", default=list(ROWS), choices=list(ROWS))
+    p.add_argument(
+        "--rows", nargs="+", default=[k for k in ROWS if k != "trained_no_fusion"], choices=list(ROWS)
+    )
     p.add_argument("--out", default=None, help="also write the table (markdown) here")
     a = p.parse_args(argv)
+    if a.trained_without_fusion is not None:
+        if not Path(a.trained_without_fusion).is_file():
+            p.error(f"--trained-without-fusion: no checkpoint at {a.trained_without_fusion}")
+        if "trained_no_fusion" not in a.rows:
+            a.rows.insert(a.rows.index("gpocc") + 1 if "gpocc" in a.rows else 0, "trained_no_fusion")
+    elif "trained_no_fusion" in a.rows:
+        p.error("--rows trained_no_fusion needs --trained-without-fusion CKPT")
     logging.basicConfig(level=logging.WARNING)
     torch.set_num_threads(1)
     makers = {
         "gpocc": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="full"),
         "multiview": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="multiview"),
         "per_view": lambda: SurroundGPOccMapper.from_checkpoint(a.checkpoint, fusion="per_view"),
+        "trained_no_fusion": lambda: SurroundGPOccMapper.from_checkpoint(a.trained_without_fusion),
         "backprojection": DepthBackprojectionMapper,
         "oracle": SurroundOracleMapper,
     }
@@ -74,11 +96,11 @@ def main(argv: list[str] | None = None) -> int:
         )
     table = nuscenes_table(results)
     spread = []
-    for key in ("multiview", "per_view"):
+    for key in ("trained_no_fusion", "multiview", "per_view"):
         if "gpocc" in a.rows and key in a.rows:
             iou, iou_sd, miou, miou_sd = paired_difference(results[ROWS["gpocc"]], results[ROWS[key]])
             spread.append(
-                f"- full fusion minus `{key}`, per sequence ({len(results[ROWS[key]].per_sequence)} sequences): "
+                f"- shipped GPOcc++ minus `{key}`, per sequence ({len(results[ROWS[key]].per_sequence)} sequences): "
                 f"IoU {iou:+.2f} +- {iou_sd:.2f}, mIoU {miou:+.2f} +- {miou_sd:.2f} (mean +- std, points)"
             )
     seconds = [
@@ -87,7 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     table = "\n".join([table, "", *spread, *seconds])
     steps = next(iter(results.values())).steps
     note = (
-        f"{steps} held-out steps ({a.data}); checkpoint {a.checkpoint}; "
+        f"{steps} held-out steps ({a.data}); checkpoint {a.checkpoint}"
+        + (f", trained without fusion {a.trained_without_fusion}" if a.trained_without_fusion else "")
+        + "; "
         f"{platform.processor() or platform.machine()}, torch {torch.__version__}, 1 thread; "
         f"command: {' '.join([Path(sys.argv[0]).as_posix(), *(argv if argv is not None else sys.argv[1:])])}"
     )

@@ -7,6 +7,7 @@ model from a checkpoint.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -43,6 +44,11 @@ class GPOccMapperConfig(StrictConfig):
         and the region queries - or None for the model's own (``SplatConfig.radius_sigmas``, 3 as
         in GaussianFormer-2). A smaller ``m`` keeps ``(m / 3)^3`` of the pairs; the pairs it drops
         have ``g < exp(-m^2 / 2)``.
+    keyframe_translation: Metres a camera must have moved since the last integrated step for a step
+        to be integrated (a keyframe; module docstring of :mod:`perception.mapping.gpocc_mapper`).
+        0 with ``keyframe_rotation_deg`` 0 (default, the paper's streaming): every step.
+    keyframe_rotation_deg: Degrees a camera must have turned (the angle of its relative rotation)
+        since the last integrated step; a step is a keyframe when either threshold is reached.
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
         a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
         ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
@@ -60,6 +66,8 @@ class GPOccMapperConfig(StrictConfig):
     carving_margin: float = 0.24
     stream_window: int | None = None
     splat_radius_sigmas: float | None = None
+    keyframe_translation: float = 0.0
+    keyframe_rotation_deg: float = 0.0
     occupancy_threshold: float | None = None
 
     def __post_init__(self) -> None:
@@ -89,6 +97,10 @@ class GPOccMapperConfig(StrictConfig):
             raise ValueError(
                 f"GPOccMapperConfig.splat_radius_sigmas must be None or a number of sigmas in [1, 5], got {m!r}"
             )
+        for name in ("keyframe_translation", "keyframe_rotation_deg"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v < math.inf:
+                raise ValueError(f"GPOccMapperConfig.{name} must be a finite number >= 0, got {v!r}")
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         n = self.anchors_per_ray

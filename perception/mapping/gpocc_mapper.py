@@ -31,6 +31,17 @@ in_free_space`) - are removed. The paper's memory only adds and fuses, so a Gaus
 front of a surface (a depth error, a volumetric guess later seen through) stays for the whole
 episode, and the embodied protocol scores exactly that free space.
 
+Keyframes (``keyframe_translation``, ``keyframe_rotation_deg``; both 0 by default: every step, as the
+paper streams its frames; not in the paper): a step is integrated - model, memory, field, frustum
+evidence - only when some camera of the rig has moved at least ``keyframe_translation`` metres or
+turned at least ``keyframe_rotation_deg`` since the last integrated step (the first step after
+:meth:`reset` always is); on the other steps :meth:`update` leaves the map as it is. Consecutive env
+steps see mostly the same view (0.25 m forward or a 30 deg turn with a 90 deg field of view; a
+blocked step sees the same one), and the model is trained and evaluated on every 6th frame of a walk
+(:mod:`perception.data.walk`, the embodied protocol), so integrating keyframes only is what keyframe
+SLAM does: the map lags by at most the skipped steps, and the mapper's cost per env step falls with
+the share of keyframes (:attr:`GPOccMapper.keyframes` counts them).
+
 Occupancy (``occupancy_field``): ``"incremental"`` (default) keeps the memory's field on the scene
 grid as running sums updated by the memory's changes (:class:`~perception.mapping.field.
 OccupancyField`, ellipsoid cut-off splat): per step only the Gaussians the memory added, fused or
@@ -122,7 +133,9 @@ class GPOccMapper(MapperBase):
         self.splat = splat if m is None else dataclasses.replace(splat, radius_sigmas=float(m))
         self.field = OccupancyField(self.splat, self.config.occupancy_threshold)
         self._cache: dict[tuple[str, Any], Any] = {}  # query results since the memory last changed
-        self.steps = 0
+        self._key_poses: list[np.ndarray] | None = None  # [4, 4] cam-to-world per camera, last keyframe
+        self.steps = 0  # update() calls since reset
+        self.keyframes = 0  # of them, those integrated (module docstring)
 
     @classmethod
     def from_checkpoint(
@@ -163,7 +176,9 @@ class GPOccMapper(MapperBase):
         self.field.reset(scene_grid)
         self.model.reset_stream()
         self.invalidate()
+        self._key_poses = None
         self.steps = 0
+        self.keyframes = 0
 
     def update(self, frames: Sequence[Frame]) -> None:
         """Run one streaming step on the rig's frames and fuse the Gaussians of each into the memory."""
@@ -171,6 +186,10 @@ class GPOccMapper(MapperBase):
         if len(frames) == 0:
             raise ValueError("GPOccMapper.update: no frames")
         frames = sorted(frames, key=lambda f: f.camera_index)  # a stable view order for the cache
+        self.steps += 1
+        if not self._is_keyframe(frames):
+            return
+        self.keyframes += 1
         images, intrinsics, poses, depth, intr_objs = self._batch(frames)
         sensor = self.model.config.prior == "sensor_depth"
         splat = self.splat
@@ -205,7 +224,6 @@ class GPOccMapper(MapperBase):
             self._observed[idx] = True
         if self.incremental:
             self.field.update(*self.memory.take_changes())
-        self.steps += 1
 
     def occupancy(self, region: VoxelGridSpec | None = None) -> np.ndarray:
         """``[X, Y, Z, 12]`` float32 probabilities of the memory splatted on ``region`` (default: the scene
@@ -287,6 +305,29 @@ class GPOccMapper(MapperBase):
             return grid.origin - m * grid.voxel_size, box
         logger.info("memory budget cells stay on the world lattice (scene grid %s)", grid)
         return None, None
+
+    def _is_keyframe(self, frames: Sequence[Frame]) -> bool:
+        """Whether this step is integrated (module docstring); remembers the poses of a keyframe."""
+        poses = [np.asarray(f.cam_to_world, dtype=np.float64) for f in frames]
+        c = self.config
+        last = self._key_poses
+        key = (
+            last is None
+            or len(last) != len(poses)
+            or (c.keyframe_translation == 0 and c.keyframe_rotation_deg == 0)
+        )
+        if not key:
+            assert last is not None
+            for old, new in zip(last, poses, strict=True):
+                moved = float(np.linalg.norm(new[:3, 3] - old[:3, 3]))
+                cos = (float(np.trace(old[:3, :3].T @ new[:3, :3])) - 1.0) / 2.0
+                turned = math.degrees(math.acos(min(1.0, max(-1.0, cos))))
+                if moved >= c.keyframe_translation > 0 or turned >= c.keyframe_rotation_deg > 0:
+                    key = True
+                    break
+        if key:
+            self._key_poses = poses
+        return key
 
     def _check_ray_budget(self) -> int:
         """Anchors merged into each kept one (1: all kept); checks the model can be budgeted per ray."""

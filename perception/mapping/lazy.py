@@ -11,6 +11,15 @@ deadlock in their first multi-threaded kernel (the GNU OpenMP runtime torch uses
 :class:`LazyGPOccMapper` therefore only checks its arguments on construction and reads the
 checkpoint at its first use (the env's first ``reset``), in the process that steps the env.
 
+The env's stream is denser than the evaluation protocols' (a step moves the camera 0.25 m or turns it
+30 deg; the protocols give the mapper every 6th frame of a walk), so the mapper the env builds
+integrates keyframes (:data:`ENV_KEYFRAMES`: a step whose camera moved >= 0.3 m or turned >= 45 deg
+since the last integrated step; :mod:`perception.mapping.gpocc_mapper`), about every second step of
+the frontier agent. Measured with ``benchmarks/bench_gpocc_mapper.py`` (500 frontier steps, 4 scenes):
+the env steps about twice as fast and the embodied IoU at the end is no lower than integrating every
+step (``benchmarks/results/mapper_loop.md``). ``mapper_kwargs={"keyframe_translation": 0,
+"keyframe_rotation_deg": 0}`` integrates every step.
+
 A process forked from one that had imported torch may inherit a used OpenMP pool; before building
 the model there, torch is set to one thread (as PyTorch's own DataLoader workers are), which
 avoids the deadlock whatever the parent ran.
@@ -31,6 +40,9 @@ from perception.mapping.config import GPOccMapperConfig
 from perception.mapping.gpocc_mapper import GPOccMapper
 
 logger = logging.getLogger(__name__)
+
+# the keyframe rule of the env's learned mapper (module docstring); mapper_kwargs override it
+ENV_KEYFRAMES: dict[str, float] = {"keyframe_translation": 0.3, "keyframe_rotation_deg": 45.0}
 
 
 def use_one_thread_if_forked() -> None:
@@ -123,10 +135,13 @@ def make_gpocc_mapper(checkpoint: str | Path | None = None, **kwargs: Any) -> La
     Args:
         checkpoint: The checkpoint file; default the bundled one (:func:`perception.default_checkpoint.default_checkpoint`).
         **kwargs: What :meth:`GPOccMapper.from_checkpoint` accepts besides the path; the checkpoint's
-            calibrated settings, such as its occupancy threshold, are the defaults.
+            calibrated settings, such as its occupancy threshold, and :data:`ENV_KEYFRAMES` are
+            the defaults.
 
     Raises:
         FileNotFoundError: ``checkpoint`` does not exist.
         ValueError: Unknown or invalid keyword arguments.
     """
+    if kwargs.get("config") is None:
+        kwargs = {**ENV_KEYFRAMES, **kwargs}
     return LazyGPOccMapper(default_checkpoint() if checkpoint is None else checkpoint, **kwargs)

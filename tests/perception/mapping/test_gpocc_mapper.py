@@ -145,3 +145,40 @@ def test_carving_removes_memory_gaussians_seen_as_free_space(tmp_path):
         GPOccMapperConfig(carving_margin=-1.0)
     with pytest.raises(ValueError, match="occupancy_threshold"):
         GPOccMapperConfig.from_dict({"occupancy_threshold": 0.0})
+
+
+def test_keyframes_integrate_only_the_steps_that_moved_the_rig_far_enough(tmp_path):
+    """The rig moves 0.2 m per step: with a 0.3 m threshold steps 0, 2, 4 are integrated, and the map
+    equals that of a mapper given only those steps."""
+    mapper = _mapper(tmp_path, mapper_kwargs={"keyframe_translation": 0.3})
+    only_keys = _mapper(tmp_path)
+    mapper.reset(SCENE)
+    only_keys.reset(SCENE)
+    sizes = []
+    for step in range(5):
+        mapper.update(_frames(step))
+        sizes.append(len(mapper.memory))
+        if step % 2 == 0:
+            only_keys.update(_frames(step))
+    assert mapper.steps == 5 and mapper.keyframes == 3
+    assert sizes[1] == sizes[0] and sizes[3] == sizes[2] and sizes[2] > sizes[1]  # skipped: unchanged
+    np.testing.assert_array_equal(mapper.labels(), only_keys.labels())
+    np.testing.assert_array_equal(mapper.observed(), only_keys.observed())
+    mapper.reset(SCENE)  # the first step after a reset is always a keyframe
+    mapper.update(_frames(3))
+    assert mapper.keyframes == 1 and len(mapper.memory) > 0
+
+
+def test_keyframes_by_rotation_and_bad_thresholds(tmp_path):
+    from gpocc_env.mappers.protocol import Frame
+
+    mapper = _mapper(tmp_path, mapper_kwargs={"keyframe_rotation_deg": 45.0})
+    mapper.reset(SCENE)
+    base = _frames(0, cameras=1)[0]
+    for i in range(4):  # turning 30 deg per step in place: steps 0 and 2 (60 deg) are keyframes
+        pose = pose_from_yaw_pitch(base.cam_to_world[:3, 3], yaw=np.radians(30.0 * i), pitch=-0.2)
+        mapper.update([Frame(base.rgb, base.depth, base.intrinsics, pose, camera_index=0, timestep=i)])
+    assert mapper.keyframes == 2 and mapper.steps == 4
+    for bad in (-0.1, float("inf"), True):
+        with pytest.raises(ValueError, match="keyframe_rotation_deg"):
+            GPOccMapperConfig(keyframe_rotation_deg=bad)

@@ -14,7 +14,7 @@ import torch
 from gpocc_env.mappers.registry import make_mapper
 from perception.checkpoints import save_checkpoint
 from perception.mapping import GPOccMapper
-from perception.mapping.lazy import LazyGPOccMapper
+from perception.mapping.lazy import ENV_KEYFRAMES, LazyGPOccMapper
 from perception.models import GPOccModel, preset
 from tests.perception.mapping.rig import SCENE, SMALL, make_frames
 
@@ -34,13 +34,25 @@ def test_the_checkpoint_is_read_at_first_use_and_gives_the_eager_mapper(checkpoi
     assert lazy.needs_labels is False and not lazy.built  # a class attribute needs no model
     lazy.close()  # closing an unused mapper reads nothing
     assert not lazy.built
-    eager = GPOccMapper.from_checkpoint(checkpoint, image_size=(32, 32))
+    eager = GPOccMapper.from_checkpoint(checkpoint, image_size=(32, 32), **ENV_KEYFRAMES)
     for mapper in (lazy, eager):
         mapper.reset(SCENE)
         mapper.update(make_frames(0))
     assert lazy.built and lazy.config == eager.config
     np.testing.assert_array_equal(lazy.observed(), eager.observed())
     np.testing.assert_allclose(lazy.occupancy(), eager.occupancy(), atol=1e-6)
+
+
+def test_the_envs_mapper_integrates_keyframes_unless_told_otherwise(checkpoint):
+    default = make_mapper("gpocc", checkpoint=checkpoint)
+    assert default.config.keyframe_translation == ENV_KEYFRAMES["keyframe_translation"] > 0
+    assert default.config.keyframe_rotation_deg == ENV_KEYFRAMES["keyframe_rotation_deg"] > 0
+    every = make_mapper("gpocc", checkpoint=checkpoint, keyframe_translation=0, keyframe_rotation_deg=0)
+    for mapper in (default, every):
+        mapper.reset(SCENE)
+        for step in range(4):  # the rig moves 0.2 m a step: every second step reaches 0.3 m
+            mapper.update(make_frames(step))
+    assert (default.keyframes, every.keyframes) == (2, 4)
 
 
 def test_bad_arguments_fail_at_construction_naming_mapper_kwargs(tmp_path, checkpoint):
