@@ -10,7 +10,7 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -229,6 +229,25 @@ def worker_indices(pool: ScenePoolSpec, rank: int, n_workers: int) -> list[int]:
     return share or pool.indices
 
 
+def worker_env_builder(
+    spec: EnvSpec, pool: ScenePoolSpec, rank: int, n_envs: int, monitor_dir: str | None, one_thread: bool
+) -> Callable[[], gym.Env]:
+    """The function a vector env calls (in its worker) to build worker ``rank``'s monitored env;
+    with ``one_thread`` it first sets torch to one thread (:func:`make_vec_env`)."""
+
+    def build() -> gym.Env:
+        from stable_baselines3.common.monitor import Monitor
+
+        if one_thread:
+            import torch
+
+            torch.set_num_threads(1)
+        env = ChannelsFirstImages(make_env(spec, pool, indices=worker_indices(pool, rank, n_envs)))
+        return Monitor(env, None if monitor_dir is None else f"{monitor_dir}/worker_{rank}")
+
+    return build
+
+
 def make_vec_env(
     spec: EnvSpec,
     pool: ScenePoolSpec,
@@ -237,19 +256,16 @@ def make_vec_env(
     vec_env: Literal["subproc", "dummy"] = "subproc",
     monitor_dir: str | None = None,
 ) -> Any:
-    """An SB3 ``VecEnv`` of ``n_envs`` copies (``SubprocVecEnv`` unless ``n_envs == 1`` or ``vec_env="dummy"``)."""
-    from stable_baselines3.common.monitor import Monitor
+    """An SB3 ``VecEnv`` of ``n_envs`` copies (``SubprocVecEnv`` unless ``n_envs == 1`` or ``vec_env="dummy"``).
+
+    Each ``SubprocVecEnv`` worker runs torch on one thread: the workers share the machine's cores with
+    each other and the learner, and torch's OpenMP threads spin-wait when their cores are taken (the
+    learned mapper's step measured several times slower with 2 threads per worker on 2 cores).
+    """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    def factory(rank: int) -> Any:
-        def build() -> gym.Env:
-            env = ChannelsFirstImages(make_env(spec, pool, indices=worker_indices(pool, rank, n_envs)))
-            path = None if monitor_dir is None else f"{monitor_dir}/worker_{rank}"
-            return Monitor(env, path)
-
-        return build
-
-    fns = [factory(r) for r in range(n_envs)]
-    venv = SubprocVecEnv(fns) if vec_env == "subproc" and n_envs > 1 else DummyVecEnv(fns)
+    subproc = vec_env == "subproc" and n_envs > 1
+    fns = [worker_env_builder(spec, pool, r, n_envs, monitor_dir, one_thread=subproc) for r in range(n_envs)]
+    venv = SubprocVecEnv(fns) if subproc else DummyVecEnv(fns)
     venv.seed(seed)
     return venv

@@ -42,3 +42,20 @@ def test_gpocc_mapper_sees_frames_at_its_training_size():
     assert spec.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt", "image_size": (128, 128)}
     same = EnvSpec(image_size=128, mapper="gpocc", mapper_checkpoint="model.pt")
     assert same.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt"}
+
+
+def test_a_subprocess_worker_runs_torch_on_one_thread(monkeypatch):
+    """Workers share the cores: torch's spin-waiting threads would slow the learned mapper's step."""
+    import torch
+
+    from agents.env_factory import worker_env_builder
+
+    calls: list[int] = []
+    monkeypatch.setattr(torch, "set_num_threads", calls.append)
+    spec, pool = EnvSpec(max_episode_steps=5), ScenePoolSpec(count=1)
+    for one_thread, expected in ((False, []), (True, [1])):
+        calls.clear()
+        env = worker_env_builder(spec, pool, 0, 2, None, one_thread=one_thread)()
+        assert calls == expected
+        assert env.observation_space["rgb"].shape == (3, 64, 64)  # channels first, as SB3 wants
+        env.close()
