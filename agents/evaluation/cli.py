@@ -5,7 +5,10 @@ Examples:
     python -m agents.evaluation.cli --agents frontier ppo:runs/ppo/policy.pt --mapper gpocc \\
         --mapper-checkpoint assets/checkpoints/gpocc_pp_rgbd.pt --video-episodes 1 --output-dir outputs/eval_gpocc
 
-Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
+    python -m agents.evaluation.cli --merge outputs/eval_a outputs/eval_b --output-dir outputs/eval
+
+``--merge`` joins evaluations of the same episodes for different agents (for example run in parallel
+processes, one torch thread each) into one report. Writes ``report.md`` (Markdown tables), ``coverage.png`` (coverage and IoU against steps, one curve
 per agent), ``results.json`` and, with ``--video-episodes N``, GIFs of the first N episodes of each agent.
 """
 
@@ -14,9 +17,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import logging
+from pathlib import Path
 
 from agents.evaluation.report import markdown_report, write_outputs
-from agents.evaluation.runner import EvalResults, PolicyEvalConfig, run_scripted_eval
+from agents.evaluation.runner import EvalResults, PolicyEvalConfig, merge_results, run_scripted_eval
 from agents.sb3 import TRUST_PICKLE_HELP
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config_flags import add_config_flags, config_from_flags
@@ -56,13 +60,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="random, forward_turn, frontier, ppo:<policy.pt> or <label>=<policy.pt> (an SB3 .zip needs "
         "--trust-pickle)",
     )
+    p.add_argument(
+        "--merge",
+        nargs="+",
+        default=None,
+        metavar="DIR",
+        help="instead of running: join the results.json of these output folders (same episodes, other "
+        "agents) into one report in --output-dir",
+    )
     add_eval_arguments(p, output_dir="outputs/eval")
     return p
 
 
-def publish_results(results: EvalResults) -> None:
+def publish_results(results: EvalResults, output_dir: str | None = None) -> None:
     """Write the table, plot, JSON and videos of ``results`` and print the table and the paths."""
-    paths = write_outputs(results)
+    paths = write_outputs(results, output_dir)
     print(markdown_report(results))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
 
@@ -73,6 +85,15 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     def run() -> None:
+        if args.merge:
+            parts = []
+            for folder in args.merge:
+                path = Path(folder) / "results.json"
+                if not path.is_file():
+                    raise FileNotFoundError(f"--merge: no results.json in {folder}")
+                parts.append(EvalResults.load_json(path))
+            publish_results(merge_results(parts), args.output_dir)
+            return
         publish_results(run_scripted_eval(args.agents, eval_config_from_args(args)))
 
     return run_cli(run, parser, args.debug)

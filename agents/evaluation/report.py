@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.evaluation.runner import EvalResults
+from agents.evaluation.runner import EpisodeRecord, EvalResults
 from gpocc_env.core.files import atomic_path, atomic_write_text
 
 
@@ -40,8 +40,14 @@ def summary_rows(results: EvalResults) -> list[dict[str, str]]:
         row["collisions"] = _mean_std([float(r.collisions) for r in recs])
         row["IoU"] = _mean_std([r.final_iou for r in recs])
         row["mIoU"] = _mean_std([r.final_miou for r in recs])
+        row["steps/s"] = _mean_std([_steps_per_s(r) for r in recs])
         rows.append(row)
     return rows
+
+
+def _steps_per_s(r: EpisodeRecord) -> float:
+    """Env steps per second of the episode (its wall time includes the reset and any video frames)."""
+    return (len(r.ratio) - 1) / r.seconds if r.seconds > 0 else float("nan")
 
 
 def _table(rows: list[dict[str, str]]) -> str:
@@ -78,6 +84,7 @@ def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation
                 "IoU": f"{r.final_iou:.3f}",
                 "mIoU": f"{r.final_miou:.3f}",
                 "seconds": f"{r.seconds:.0f}",
+                "steps/s": f"{_steps_per_s(r):.1f}",
             }
             for r in results.by_agent(agent)
         ]

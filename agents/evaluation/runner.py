@@ -154,6 +154,36 @@ class EvalResults:
     def save_json(self, path: str | Path) -> None:
         atomic_write_text(path, json.dumps(self.to_json()))
 
+    @classmethod
+    def load_json(cls, path: str | Path) -> EvalResults:
+        """The results :meth:`save_json` wrote (``results.json`` of an evaluation's output folder)."""
+        data = json.loads(Path(path).read_text())
+        try:
+            config = PolicyEvalConfig.from_dict(data["config"])
+            records = [EpisodeRecord(**r) for r in data["records"]]
+            return cls(config, list(data["agents"]), records)
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"{path}: not the results.json of an evaluation ({exc})") from exc
+
+
+def merge_results(parts: Sequence[EvalResults]) -> EvalResults:
+    """One :class:`EvalResults` of evaluations that ran the same episodes for different agents
+    (e.g. in parallel processes): their configs must agree except for ``output_dir``."""
+    if not parts:
+        raise ValueError("merge_results: nothing to merge")
+    same = lambda r: {**r.config.to_dict(), "output_dir": None}  # noqa: E731
+    agents: list[str] = []
+    for i, part in enumerate(parts):
+        if same(part) != same(parts[0]):
+            diff = sorted(k for k, v in same(part).items() if same(parts[0])[k] != v)
+            raise ValueError(f"merge_results: evaluation {i} differs from the first in {diff}")
+        taken = set(agents) & set(part.agents)
+        if taken:
+            raise ValueError(f"merge_results: agents {sorted(taken)} appear in two evaluations")
+        agents += part.agents
+    records = [r for part in parts for r in part.records]
+    return EvalResults(parts[0].config, agents, records)
+
 
 def _run_episode(
     env: Any,

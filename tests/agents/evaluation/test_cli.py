@@ -33,3 +33,27 @@ def test_eval_config_and_agent_names_are_checked(tmp_path):
         PolicyEvalConfig(mapper="gpocc", mapper_checkpoint=str(tmp_path / "none.pt"))
     with pytest.raises(ValueError, match="steps"):
         PolicyEvalConfig(steps=0)
+
+
+def test_evaluations_of_other_agents_merge_into_one_report(tmp_path, capsys):
+    common = ["--scenes", "1", "--first-scene", "1", "--episodes", "1", "--steps", "6", "--image-size", "32"]
+    for name in ("random", "forward_turn"):
+        assert main(["--agents", name, *common, "--output-dir", str(tmp_path / name)]) == 0
+    out = tmp_path / "both"
+    assert (
+        main(["--merge", str(tmp_path / "random"), str(tmp_path / "forward_turn"), "--output-dir", str(out)])
+        == 0
+    )
+    data = json.loads((out / "results.json").read_text())
+    assert data["agents"] == ["random", "forward_turn"] and len(data["records"]) == 2
+    report = (out / "report.md").read_text()
+    assert "| random |" in report and "| forward_turn |" in report and "steps/s" in report
+    # the same agent twice: a one-line error, not a silent double
+    assert (
+        main(["--merge", str(tmp_path / "random"), str(tmp_path / "random"), "--output-dir", str(out)]) != 0
+    )
+    assert "agents ['random'] appear in two evaluations" in capsys.readouterr().err
+    assert main(["--agents", "random", *common, "--steps", "5", "--output-dir", str(tmp_path / "short")]) == 0
+    # other episodes: refused, naming the field
+    assert main(["--merge", str(tmp_path / "random"), str(tmp_path / "short"), "--output-dir", str(out)]) != 0
+    assert "differs from the first in ['steps']" in capsys.readouterr().err
