@@ -11,7 +11,7 @@ per-sequence difference of the shipped model minus it. Scored by :mod:`perceptio
 
     PYOPENGL_PLATFORM=egl OMP_NUM_THREADS=1 .venv/bin/python benchmarks/drive_eval.py \
         --data /work/gpocc_data/drive/val --out benchmarks/results/drive.md \
-        --trained-without-fusion /work/gpocc_data/drive/run_fusion_none/model.pt
+        --trained-without-fusion assets/checkpoints/gpocc_pp_drive_no_fusion.pt
 """
 
 from __future__ import annotations
