@@ -158,3 +158,16 @@ class PolicyTrainConfig(StrictConfig):
         data["resume"] = None  # the resumed-from file need not exist any more
         data["trust_pickle"] = False  # trust is given per call, not inherited from a config file
         return cls.from_dict(data)
+
+
+def train_config_path(policy_path: str | Path) -> Path | None:
+    """The ``train_config.json`` of the run that saved the policy at ``policy_path``, or None.
+
+    A run keeps it in its folder, beside ``policy.pt``; the policies of ``best/`` and
+    ``checkpoints/`` find it one folder up.
+    """
+    path = Path(policy_path)
+    for folder in (path.parent, path.parent.parent):
+        if (folder / CONFIG_FILE).is_file():
+            return folder / CONFIG_FILE
+    return None

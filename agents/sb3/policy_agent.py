@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
+from agents.sb3.config import PolicyTrainConfig, train_config_path
 from agents.scripted.base import Observation, ScriptedAgent
 
 
@@ -60,11 +60,8 @@ class PolicyAgent(ScriptedAgent):
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"PolicyAgent.load: no saved policy at {path}")
-        config = None
-        for folder in (path.parent, path.parent.parent):
-            if (folder / CONFIG_FILE).is_file():
-                config = PolicyTrainConfig.load_json(folder / CONFIG_FILE)
-                break
+        config_path = train_config_path(path)
+        config = None if config_path is None else PolicyTrainConfig.load_json(config_path)
         if path.suffix.lower() == ".zip":
             algo = config.algo if config is not None else "PPO"
             model = load_sb3_zip(algorithm_class(algo), path, trust_pickle, device="cpu")
@@ -93,6 +90,26 @@ class PolicyAgent(ScriptedAgent):
                 )
             out[key] = x
         return out
+
+    def action_probabilities(self, observation: Observation) -> np.ndarray:
+        """``[n_actions]`` float64: the policy's action distribution at ``observation`` (a ``Discrete`` action space).
+
+        The distribution :meth:`act` samples from (or takes the mode of), for callers that draw
+        the action with their own seeded generator (:mod:`perception.data.policy_walk`).
+        """
+        import torch
+
+        policy = getattr(self.model, "policy", self.model)  # an SB3 model holds its policy
+        obs, _ = policy.obs_to_tensor(self._policy_obs(observation))
+        with torch.no_grad():
+            dist = policy.get_distribution(obs)
+        probs = getattr(dist.distribution, "probs", None)
+        if probs is None:
+            raise ValueError(
+                f"PolicyAgent {self.name!r}: action_probabilities needs a Discrete action space, the policy "
+                f"has {type(dist).__name__}"
+            )
+        return probs.reshape(-1).double().cpu().numpy()
 
     def act(self, observation: Observation, info: Mapping[str, Any]) -> int:
         action, _ = self.model.predict(self._policy_obs(observation), deterministic=self.deterministic)

@@ -4,6 +4,8 @@ Example::
 
     python -m perception.data.cli --split train --num-scenes 200 --out-dir data/train --workers 2
     python -m perception.data.cli --split train --num-scenes 200 --out-dir data/train --resume  # finish / check
+    # active data: the walks of a trained policy (its run's train_config.json gives the env)
+    python -m perception.data.cli --split train --num-scenes 200 --out-dir data/active --walk policy --policy runs/ppo/policy.pt
 """
 
 from __future__ import annotations
@@ -28,8 +30,9 @@ DEPRECATED_FLAGS: dict[str, str] = {
     "--hfov": "hfov_deg",
     "--shard-size": "sequences_per_shard",
 }
+# ``policy_sha256`` is no flag: the build reads it from the policy file (a manifest pins it).
 CONFIG_FIELDS: tuple[str, ...] = tuple(
-    f.name for f in dataclasses.fields(DatasetConfig) if f.name != "randomize"
+    f.name for f in dataclasses.fields(DatasetConfig) if f.name not in ("randomize", "policy_sha256")
 )
 
 

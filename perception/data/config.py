@@ -1,8 +1,10 @@
 """Typed configuration of a data set build.
 
 A data set is ``num_scenes`` sequences, one per procedural scene of a split, each ``frames_per_sequence``
-posed frames of a scripted walk (the EmbodiedOcc-ScanNet layout: 30 frames per scene; every frame
-carries the Occ-ScanNet local 60 x 60 x 36 ground truth and its frustum mask).
+posed frames of a walk (the EmbodiedOcc-ScanNet layout: 30 frames per scene; every frame carries the
+Occ-ScanNet local 60 x 60 x 36 ground truth and its frustum mask). The walk is the scripted one
+(:mod:`perception.data.walk`) or that of a trained exploration policy
+(:mod:`perception.data.policy_walk`, ``walk="policy"``): the "active data" of a policy.
 """
 
 from __future__ import annotations
@@ -16,11 +18,20 @@ from gpocc_env.core.config import StrictConfig
 from gpocc_env.render.config import RENDER_ZFAR_M, CameraConfig
 from gpocc_env.scenes import SPLITS
 from perception.data.randomize import DomainRandomization, SequenceDraw
+from perception.data.shards import sha256_of
 
 # Splits a data set can be built from: the generator's, and the hand-built foreign scenes
 # (``gpocc_env.scenes.foreign``), which no generator seed makes.
 FOREIGN_SPLIT = "foreign"
 DataSplit = Literal["train", "val", "test", "foreign"]
+# Where a sequence's camera poses come from: the scripted walk, or a trained policy's walk.
+WalkSource = Literal["scripted", "policy"]
+WALK_SOURCES: tuple[str, ...] = ("scripted", "policy")
+# How the policy walk picks actions: drawn from the policy's distribution, or its most likely one.
+PolicyActions = Literal["sample", "deterministic"]
+POLICY_ACTIONS: tuple[str, ...] = ("sample", "deterministic")
+# The fields of the policy walk; a scripted build's manifest leaves them out (DatasetConfig.content_dict).
+POLICY_FIELDS: tuple[str, ...] = ("walk", "policy", "policy_actions", "policy_sha256")
 
 
 @dataclass(frozen=True)
@@ -44,6 +55,18 @@ class DatasetConfig(StrictConfig):
         randomize: Domain randomisation of every sequence (scene look and shape, light, camera;
             :mod:`perception.data.randomize`), or None (default) for the plain scenes. With it the
             camera height, pitch range and field of view above are replaced by its draws.
+        walk: Where the camera poses come from: ``"scripted"`` (the forward-until-blocked walk,
+            :func:`perception.data.walk.scripted_walk`) or ``"policy"`` (the walk of the trained
+            policy ``policy`` in its env, :func:`perception.data.policy_walk.policy_walk`).
+        policy: With ``walk="policy"``: a weights-only ``policy.pt`` of a training run (with its
+            ``policy.json`` beside it and the run's ``train_config.json``, whose env the policy
+            walks, in its folder or the one above); stored as an absolute path.
+        policy_actions: With ``walk="policy"``: ``"sample"`` (default; actions drawn from the
+            policy's distribution with the sequence's seeded generator, as in training) or
+            ``"deterministic"`` (its most likely action).
+        policy_sha256: The sha256 of the ``policy`` file: filled in from the file when None; when
+            given (a manifest's config gives it), the file must still have it, so that a resumed
+            build or a worker never mixes the walks of two policies.
     """
 
     split: DataSplit
@@ -60,6 +83,10 @@ class DatasetConfig(StrictConfig):
     pitch_deg_range: tuple[float, float] = (-20.0, 0.0)
     frames_between: int = 2
     randomize: DomainRandomization | None = None
+    walk: WalkSource = "scripted"
+    policy: str | None = None
+    policy_actions: PolicyActions = "sample"
+    policy_sha256: str | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "out_dir", str(self.out_dir))
@@ -103,6 +130,39 @@ class DatasetConfig(StrictConfig):
             raise ValueError(
                 f"DatasetConfig.pitch_deg_range must be (lo, hi) with -45 <= lo <= hi <= 45, got {self.pitch_deg_range}"
             )
+        self._check_walk()
+
+    def _check_walk(self) -> None:
+        """The walk fields agree; with ``walk="policy"`` the policy's files are there and unchanged."""
+        if self.walk not in WALK_SOURCES:
+            raise ValueError(f"DatasetConfig.walk must be one of {list(WALK_SOURCES)}, got {self.walk!r}")
+        if self.policy_actions not in POLICY_ACTIONS:
+            raise ValueError(
+                f"DatasetConfig.policy_actions must be one of {list(POLICY_ACTIONS)}, got {self.policy_actions!r}"
+            )
+        if self.walk == "scripted":
+            for name, default in (("policy", None), ("policy_actions", "sample"), ("policy_sha256", None)):
+                if getattr(self, name) != default:
+                    raise ValueError(
+                        f"DatasetConfig.{name} is set but walk is 'scripted'; pass walk='policy' "
+                        f"(--walk policy) to build from a policy's walk, or leave {name} out"
+                    )
+            return
+        if not self.policy:
+            raise ValueError(
+                "DatasetConfig.walk='policy' needs policy, the policy.pt of a training run (--policy PATH)"
+            )
+        from perception.data.policy_walk import check_policy_files  # lazy: loads the agents package
+
+        path = check_policy_files(self.policy)
+        object.__setattr__(self, "policy", str(path))
+        sha = sha256_of(path)
+        if self.policy_sha256 is not None and self.policy_sha256 != sha:
+            raise ValueError(
+                f"DatasetConfig.policy_sha256: {path} has sha256 {sha}, not {self.policy_sha256} (the policy "
+                "file changed since this data set was started); build the new policy into another --out-dir"
+            )
+        object.__setattr__(self, "policy_sha256", sha)
 
     @property
     def num_shards(self) -> int:
@@ -116,14 +176,19 @@ class DatasetConfig(StrictConfig):
     def content_dict(self) -> dict[str, Any]:
         """The fields that decide the shards' bytes (``workers`` and ``out_dir`` do not).
 
-        ``randomize`` is left out when None, so a plain build's manifest is the one builds made
-        before the option existed.
+        ``randomize`` is left out when None, and the walk fields (:data:`POLICY_FIELDS`) with the
+        scripted walk, so a plain build's manifest is the one builds made before the options
+        existed. With ``walk="policy"`` the policy's path and sha256 are in it: a resumed build
+        with another policy file is refused (:func:`perception.data.build.build_dataset`).
         """
         d = self.to_dict()
         d.pop("workers")
         d.pop("out_dir")
         if d["randomize"] is None:
             d.pop("randomize")
+        if self.walk == "scripted":
+            for name in POLICY_FIELDS:
+                d.pop(name)
         return d
 
     def to_dict(self) -> dict[str, Any]:

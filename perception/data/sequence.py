@@ -1,4 +1,4 @@
-"""One sequence of the data set: a scene's scripted walk, rendered, with its ground truth.
+"""One sequence of the data set: a scene's walk (scripted, or a trained policy's), rendered, with its ground truth.
 
 Per frame (Occ-ScanNet): RGB, z-depth, rendered labels, intrinsics, camera-to-world pose, the local 60 x 60 x 36
 grid's pose and labels and its frustum mask. Per sequence (EmbodiedOcc-ScanNet): the scene grid,
@@ -76,7 +76,12 @@ def build_sequence(config: DatasetConfig, sequence: int) -> dict[str, np.ndarray
         pitch_rad=pitch,
         camera_height=camera_height,
     )
-    poses = scripted_walk(scene, rng, walk)
+    if config.walk == "policy":
+        from perception.data.policy_walk import policy_walk  # lazy: the agents package, SB3
+
+        poses = policy_walk(scene, rng, walk, str(config.policy), config.policy_actions)
+    else:
+        poses = scripted_walk(scene, rng, walk)
     intr = camera.camera_intrinsics()
     t = len(poses)
     out: dict[str, list[np.ndarray]] = {

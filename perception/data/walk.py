@@ -3,7 +3,8 @@
 The walker is :class:`gpocc_env.agent.walker.ForwardUntilBlocked` with the data sets' settings
 (:meth:`~gpocc_env.agent.walker.WalkerConfig.data_set`); motion and collisions are the env's own
 (:func:`gpocc_env.agent.apply_motion` over the scene's :class:`~gpocc_env.agent.NavigationGrid`).
-This module only runs the walk and keeps every ``frames_between``-th pose.
+This module only runs the walk and keeps every ``frames_between``-th pose; the start pose
+(:func:`start_pose`) is shared with the walk of a trained policy (:mod:`perception.data.policy_walk`).
 """
 
 from __future__ import annotations
@@ -54,6 +55,18 @@ class WalkConfig(StrictConfig):
             raise ValueError(f"WalkConfig.random_turn_prob must be in [0, 1], got {self.random_turn_prob}")
 
 
+def start_pose(scene: SemanticScene, rng: np.random.Generator, config: WalkConfig) -> AgentPose:
+    """The walk's start: a free cell of the scene's navigation grid and a uniform heading, drawn from ``rng``.
+
+    Every walk of the data sets starts here (the scripted one and a policy's,
+    :mod:`perception.data.policy_walk`), so that the two data sets of one config start each
+    sequence at the same pose and differ only by the walk.
+    """
+    nav = navigation_grid(scene, AgentConfig(camera_height=config.camera_height))
+    xy = nav.sample_free_xy(rng, config.start_clearance_m)
+    return AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), config.pitch_rad)
+
+
 def scripted_walk(scene: SemanticScene, rng: np.random.Generator, config: WalkConfig) -> np.ndarray:
     """Camera poses of a forward-until-blocked-then-turn walk.
 
@@ -65,11 +78,9 @@ def scripted_walk(scene: SemanticScene, rng: np.random.Generator, config: WalkCo
     Returns:
         ``[num_frames, 4, 4]`` float64 OpenCV camera-to-world poses (world frame).
     """
-    agent = AgentConfig(camera_height=config.camera_height)
     motion = MotionConfig()
-    nav = navigation_grid(scene, agent)
-    xy = nav.sample_free_xy(rng, config.start_clearance_m)
-    pose = AgentPose(float(xy[0]), float(xy[1]), float(rng.uniform(-math.pi, math.pi)), config.pitch_rad)
+    nav = navigation_grid(scene, AgentConfig(camera_height=config.camera_height))
+    pose = start_pose(scene, rng, config)
     walker = ForwardUntilBlocked(WalkerConfig.data_set(config.random_turn_prob), rng)
     poses = []
     step = 0
