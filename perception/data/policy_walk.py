@@ -9,7 +9,8 @@ the scripted ones, so both data sets have the same keys, cameras and ground trut
 How a sequence is walked:
 
 - the env is the one the policy was trained in (the run's ``train_config.json`` env spec:
-  observation keys, image size, mapper), given the sequence's scene and, as its start, the
+  observation keys, image size, mapper; a relative mapper checkpoint path is read from the working
+  folder, as in training), given the sequence's scene and, as its start, the
   scripted walk's start pose of that sequence (:func:`perception.data.walk.start_pose`, drawn from
   the same stream), so that the two data sets of one config differ only by the walk;
 - the policy sees what it saw in training: the env's level camera at the env's camera height.
@@ -41,7 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from agents.env_factory import make_env
-from agents.sb3.config import train_config_path
+from agents.sb3.config import PolicyTrainConfig, train_config_path
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import config_path_for
 from gpocc_env.agent import AgentPose
@@ -56,8 +57,8 @@ def check_policy_files(policy: str | Path) -> Path:
     """The absolute path of ``policy`` once its run's files are found (``DatasetConfig.policy``'s checks).
 
     Raises:
-        FileNotFoundError: No ``policy.pt``, no ``policy.json`` beside it, or no ``train_config.json``
-            in its folder or the one above.
+        FileNotFoundError: No ``policy.pt``, no ``policy.json`` beside it, no ``train_config.json``
+            in its folder or the one above, or no file at its env's mapper checkpoint.
         ValueError: An SB3 ``.zip`` (its pickles can run code), or a policy without a ``Discrete``
             action space.
     """
@@ -77,10 +78,18 @@ def check_policy_files(policy: str | Path) -> Path:
         raise FileNotFoundError(
             f"DatasetConfig.policy: no {spec_path.name} beside {path}; a policy is <name>.pt + <name>.json"
         )
-    if train_config_path(path) is None:
+    run_config = train_config_path(path)
+    if run_config is None:
         raise FileNotFoundError(
             f"DatasetConfig.policy: no train_config.json in {path.parent} or {path.parent.parent}; "
             "pass a policy.pt inside its training run's folder (its env spec says what the policy sees)"
+        )
+    env = PolicyTrainConfig.load_json(run_config).env
+    if env.mapper_checkpoint is not None and not Path(env.mapper_checkpoint).is_file():
+        raise FileNotFoundError(
+            f"DatasetConfig.policy: the policy's env ({run_config}) reads the mapper checkpoint "
+            f"{env.mapper_checkpoint!r}, not found from {os.getcwd()}; build from the folder the policy "
+            "was trained in (a relative path is read from there)"
         )
     import json
 

@@ -204,6 +204,11 @@ def test_walk_config_errors_name_the_field_and_the_fix(policy, tmp_path, capsys)
     shutil.copy(run / "policy.json", lonely / "policy.json")
     with pytest.raises(FileNotFoundError, match=r"no train_config.json in"):
         _config(tmp_path, walk="policy", policy=str(lonely / "policy.pt"))
+    spec = json.loads((run / "train_config.json").read_text())
+    spec["env"].update(mapper="gpocc", mapper_checkpoint=str(tmp_path / "gone.pt"))
+    (lonely / "train_config.json").write_text(json.dumps(spec))
+    with pytest.raises(FileNotFoundError, match=r"reads the mapper checkpoint .*gone.pt.*, not found"):
+        _config(tmp_path, walk="policy", policy=str(lonely / "policy.pt"))
     with pytest.raises(ValueError, match=r"DatasetConfig.policy_sha256: .* changed since"):
         _config(tmp_path, walk="policy", policy=policy, policy_sha256="0" * 64)
     # The CLI: one line naming the field.
