@@ -32,7 +32,8 @@ from perception.data import (
 )
 from perception.data.cli import main as data_main
 from perception.data.policy_walk import policy_walk
-from perception.data.sequence import SEQUENCE_KEYS, _split_scene
+from perception.data.randomize import DomainRandomization
+from perception.data.sequence import SEQUENCE_KEYS, _split_scene, build_sequence
 from perception.data.shards import read_sequence, shard_name
 from perception.data.walk import WalkConfig, scripted_walk
 
@@ -132,6 +133,17 @@ def test_policy_walk_keeps_the_scripted_walks_camera_convention(policy):
     assert agent.act(obs, {}) == int(np.argmax(probs))
     det = policy_walk(scene, np.random.default_rng([5, 0]), walk, policy, actions="deterministic")
     np.testing.assert_array_equal(det[0], poses[0])
+
+
+def test_a_randomised_policy_sequence_has_the_scripted_ones_draws(policy):
+    """Domain randomisation draws from its own stream: the scene, camera and start do not depend on the walk."""
+    r = DomainRandomization(hfov_deg=(70.0, 80.0))
+    active = build_sequence(_config("unused", randomize=r, walk="policy", policy=policy), 0)
+    scripted = build_sequence(_config("unused", randomize=r), 0)
+    for key in ("scene_labels", "scene_grid_to_world", "intrinsics"):
+        np.testing.assert_array_equal(active[key], scripted[key], err_msg=key)
+    np.testing.assert_array_equal(active["cam_to_world"][0], scripted["cam_to_world"][0])
+    assert not np.allclose(active["cam_to_world"], scripted["cam_to_world"])
 
 
 def test_policy_builds_are_byte_identical_and_the_cli_takes_walk_and_policy(policy, tmp_path):
