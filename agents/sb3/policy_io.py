@@ -194,6 +194,34 @@ def read_policy_files(path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]
     return config, payload
 
 
+def export_policy(path: str | Path, out_dir: str | Path) -> Path:
+    """Copy the policy at ``path`` into ``out_dir`` for shipping: ``policy.pt`` with the weights only (no
+    optimizer state: a third of the size; resuming from it starts a fresh optimizer), ``policy.json``
+    and the run's ``train_config.json`` (:func:`agents.sb3.config.train_config_path`), which holds
+    the env the policy was trained in. Returns the new ``policy.pt``.
+
+    Raises:
+        FileNotFoundError: No ``train_config.json`` beside the policy or one folder up.
+    """
+    from agents.sb3.config import train_config_path
+
+    config, payload = read_policy_files(path)
+    run_config = train_config_path(path)
+    if run_config is None:
+        raise FileNotFoundError(
+            f"export_policy: no train_config.json beside {path} or one folder up; a shipped policy needs "
+            "the env it was trained in"
+        )
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    dst = out / POLICY_FILE
+    with atomic_path(dst) as tmp:
+        torch.save({**payload, "optimizer": None}, tmp)
+    atomic_write_text(config_path_for(dst), json.dumps(config, indent=1) + "\n")
+    atomic_write_text(out / run_config.name, run_config.read_text(encoding="utf-8"))
+    return dst
+
+
 def untrusted_zip_error(path: Path) -> PolicyFileError:
     sibling = path.with_name(POLICY_FILE)
     hint = f"; its run's weights-only policy is {sibling}" if config_path_for(sibling).is_file() else ""

@@ -19,6 +19,7 @@ from agents.sb3.evaluate import main as evaluate_main
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import (
     PolicyFileError,
+    export_policy,
     load_policy,
     load_policy_into,
     save_policy,
@@ -135,3 +136,24 @@ def test_weights_only_policy_round_trip_and_faults(tmp_path):
     (tmp_path / "lone.pt").write_bytes(path.read_bytes())
     with pytest.raises(FileNotFoundError, match=r"lone\.json does not exist"):
         load_policy(tmp_path / "lone.pt")
+
+
+def test_an_exported_policy_acts_the_same_without_its_optimizer(tmp_path):
+    config = PolicyTrainConfig()
+    model = algorithm_class("PPO")(
+        "MultiInputPolicy", _SpacesEnv(), policy_kwargs=policy_kwargs(config), n_steps=8, batch_size=8, seed=0
+    )
+    run = tmp_path / "run"
+    path = save_policy(model, run / "checkpoints" / "model_8_steps.pt")
+    with pytest.raises(FileNotFoundError, match=r"no train_config\.json"):
+        export_policy(path, tmp_path / "shipped")
+    config.save_json(run / "train_config.json")
+    shipped = export_policy(path, tmp_path / "shipped")
+    assert torch.load(shipped, weights_only=True)["optimizer"] is None
+    assert shipped.stat().st_size < path.stat().st_size
+    assert PolicyTrainConfig.load_json(shipped.parent / "train_config.json").env == config.env
+    obs = _space().sample()
+    policy, _ = load_policy(shipped)
+    np.testing.assert_array_equal(
+        policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
