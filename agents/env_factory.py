@@ -42,7 +42,8 @@ class EnvSpec(StrictConfig):
         mapper_checkpoint: GPOcc++ checkpoint path (only with ``mapper="gpocc"``).
         mapper_image_size: Side the frames are resized to before the GPOcc++ model (the shipped
             checkpoints are trained on 128 px frames; a 64 px policy still sees 64 px); None: as rendered.
-        reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU) or ``"both"``.
+        reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU against
+            the ground truth: a privileged, training-time signal) or ``"both"``.
         coverage_weight: Reward per m^2 of newly explored floor (ANS uses 0.02; 1.0 keeps PPO's returns O(10)).
         occupancy_weight: Reward per unit gain of the scene-level IoU (IoU is 0..1 over the whole scene).
         collision_penalty: Subtracted on a step whose forward motion was blocked.

@@ -94,7 +94,8 @@ class ExploreEnv(gym.Env):
 
     With the default task (``"explore"``, :class:`~gpocc_env.envs.tasks.ExploreTask`), weighted terms (``RewardConfig``), each reported in ``info["reward_terms"]``; the reward is their sum:
     ``coverage`` (0.02 per m^2 of newly explored floor, Active Neural SLAM; or per m^3 of observed volume),
-    ``occupancy`` (increase of the mapper's scene-level IoU over the whole ground-truth grid; off by default),
+    ``occupancy`` (increase of the mapper's scene-level IoU over the whole ground-truth grid; off by default;
+    privileged: it reads the ground truth, a training signal only),
     ``collision`` (penalty when the motion was blocked; off) and ``step`` (per-step penalty; off).
 
     ## Starting state

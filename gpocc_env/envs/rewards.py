@@ -8,6 +8,8 @@ every enabled term is reported, weighted, in ``info["reward_terms"]``:
   on the *whole* scene grid (voxels labelled 255 excluded). Unobserved occupied voxels count as false
   negatives, so the term rewards both seeing more and predicting better what is seen, and it cannot be
   raised by looking away. With the oracle mapper it is the share of occupied voxels observed so far.
+  It is a *privileged* reward: it reads the scene's ground truth, which a deployed agent does not
+  have, so it is a training signal (and an evaluation figure), never an observation.
 - ``collision``: minus the weight on a step whose motion was blocked.
 - ``step``: minus the weight on every step.
 """
