@@ -157,3 +157,18 @@ def test_an_exported_policy_acts_the_same_without_its_optimizer(tmp_path):
     np.testing.assert_array_equal(
         policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
     )
+
+
+def test_the_shipped_policy_runs_from_the_evaluation_cli(tmp_path):
+    """assets/policies/ppo_gpocc: weights-only files and its env; a short episode (oracle mapper, same
+    observation space as the learned one's) through the evaluation CLI."""
+    from assets import asset_path
+
+    shipped = asset_path("policies", "ppo_gpocc", "policy.pt")
+    run = PolicyTrainConfig.load_json(shipped.parent / "train_config.json")
+    assert run.env.mapper == "gpocc" and run.env.reward == "both" and run.env.image_size == 64
+    assert torch.load(shipped, weights_only=True)["optimizer"] is None
+    out = tmp_path / "eval"
+    argv = ["--agents", f"ppo:{shipped}", "--scenes", "1", "--first-scene", "100", "--episodes", "1"]
+    assert eval_main([*argv, "--steps", "6", "--image-size", "64", "--output-dir", str(out)]) == 0
+    assert "| ppo |" in (out / "report.md").read_text()
