@@ -48,7 +48,9 @@ class GPOccMapperConfig(StrictConfig):
         to be integrated (a keyframe; module docstring of :mod:`perception.mapping.gpocc_mapper`).
         0 with ``keyframe_rotation_deg`` 0 (default, the paper's streaming): every step.
     keyframe_rotation_deg: Degrees a camera must have turned (the angle of its relative rotation)
-        since the last integrated step; a step is a keyframe when either threshold is reached.
+        since the last integrated step; a step is a keyframe when either threshold is reached. A
+        threshold of 0 takes no part (with only ``keyframe_translation`` set, turning in place
+        integrates nothing); both 0 integrate every step.
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
         a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
         ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
