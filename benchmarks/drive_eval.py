@@ -48,7 +48,9 @@ over all steps before the ratios (`perception.drive.evaluate`). Percentages. The
 checkpoint ... at inference" restrict the trained fusion at inference; the row "trained with the
 fusion off" is the trained ablation: a second model trained from the same seed on the same data for
 the same steps with `fusion` none (`python -m perception.drive.train ... --model '{"fusion":
-"none"}'`). Spreads are over the held-out sequences (paired by sequence). For scale only: the paper reports
+"none"}'`; shipped as `assets/checkpoints/gpocc_pp_drive_no_fusion.pt`), its occupancy rule
+calibrated on train as the shipped model's (`benchmarks/drive_calibration.py --write`). Spreads
+are over the held-out sequences (paired by sequence). For scale only: the paper reports
 33.28 IoU / 20.78 mIoU for GPOcc++ on nuScenes (other data, another backbone, 20 epochs on GPUs).
 """
 
