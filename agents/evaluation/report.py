@@ -25,7 +25,7 @@ def _at(curve: list[float], step: int) -> float:
 
 
 def summary_rows(results: EvalResults) -> list[dict[str, str]]:
-    """One row per agent: coverage at 1/5, 1/2 and the end of the episode, its mean over steps, collisions, IoU, mIoU."""
+    """One row per agent: coverage at 1/5, 1/2 and the end of the episode, its mean over steps, collisions, IoU, mIoU, scene IoU, steps/s."""
     steps = results.config.steps
     marks = sorted({max(1, steps // 5), max(1, steps // 2)})
     rows = []
@@ -40,6 +40,7 @@ def summary_rows(results: EvalResults) -> list[dict[str, str]]:
         row["collisions"] = _mean_std([float(r.collisions) for r in recs])
         row["IoU"] = _mean_std([r.final_iou for r in recs])
         row["mIoU"] = _mean_std([r.final_miou for r in recs])
+        row["scene IoU"] = _mean_std([r.final_scene_iou for r in recs])
         row["steps/s"] = _mean_std([_steps_per_s(r) for r in recs])
         rows.append(row)
     return rows
@@ -68,7 +69,9 @@ def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation
         f"Split `{c.split}` (scenes {c.first_scene}..{c.first_scene + c.scenes - 1}), {c.episodes} episode(s) of "
         f"{c.steps} steps per agent, mapper `{c.mapper}`, {c.image_size} px images, seed {c.seed}. "
         "Coverage = explored navigable floor (Active Neural SLAM); IoU / mIoU of the mapper on the observed "
-        "voxels at the end of the episode (embodied protocol). Mean ± std over episodes.",
+        "voxels at the end of the episode (embodied protocol); scene IoU: its binary IoU on the whole scene "
+        "grid, unobserved occupied voxels counted as missed (rewards seeing more and mapping it well). "
+        "Mean ± std over episodes.",
         "",
         _table(summary_rows(results)),
     ]
@@ -83,6 +86,7 @@ def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation
                 "collisions": str(r.collisions),
                 "IoU": f"{r.final_iou:.3f}",
                 "mIoU": f"{r.final_miou:.3f}",
+                "scene IoU": f"{r.final_scene_iou:.3f}",
                 "seconds": f"{r.seconds:.0f}",
                 "steps/s": f"{_steps_per_s(r):.1f}",
             }

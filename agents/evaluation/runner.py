@@ -115,6 +115,7 @@ class EpisodeRecord:
     metric_steps: list[int] = field(default_factory=list)
     iou: list[float] = field(default_factory=list)
     miou: list[float] = field(default_factory=list)
+    scene_iou: list[float] = field(default_factory=list)  # binary IoU on the whole scene grid
     seconds: float = 0.0
     video: str | None = None
 
@@ -125,6 +126,10 @@ class EpisodeRecord:
     @property
     def final_miou(self) -> float:
         return self.miou[-1] if self.miou else float("nan")
+
+    @property
+    def final_scene_iou(self) -> float:
+        return self.scene_iou[-1] if self.scene_iou else float("nan")
 
 
 @dataclass
@@ -209,6 +214,7 @@ def _run_episode(
         rec.metric_steps.append(step)
         rec.iou.append(float(m["iou"]))
         rec.miou.append(float(m["miou"]))
+        rec.scene_iou.append(float(m["scene_iou"]))
 
     rec.area_m2.append(float(info["explored_area_m2"]))
     rec.ratio.append(float(info["explored_ratio"]))

@@ -22,6 +22,8 @@ def test_cli_writes_table_plot_and_json(tmp_path, capsys):
     recs = data["records"]
     assert [r["agent"] for r in recs] == ["random", "frontier"]
     assert all(len(r["area_m2"]) == 9 and r["metric_steps"] == [4, 8] for r in recs)
+    assert all(len(r["scene_iou"]) == 2 and 0.0 <= r["scene_iou"][-1] <= 1.0 for r in recs)
+    assert "scene IoU" in report
     assert recs[0]["scene"] == recs[1]["scene"]  # same scene and start for every agent
     assert "| random |" in capsys.readouterr().out
 
