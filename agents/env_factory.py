@@ -10,7 +10,9 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Sequence
+import os
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -42,6 +44,11 @@ class EnvSpec(StrictConfig):
         mapper_checkpoint: GPOcc++ checkpoint path (only with ``mapper="gpocc"``).
         mapper_image_size: Side the frames are resized to before the GPOcc++ model (the shipped
             checkpoints are trained on 128 px frames; a 64 px policy still sees 64 px); None: as rendered.
+        mapper_keyframe_every: With ``mapper="gpocc"``: 0 (default) keeps the env's keyframe rule (a
+            step is integrated when the camera moved >= 0.3 m or turned >= 45 deg); ``k >= 1``
+            integrates every ``k``-th step of an episode, so that the workers of a vector env, whose
+            fixed-length episodes run in lockstep, integrate on the same steps
+            (``GPOccMapperConfig.keyframe_every``).
         reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU against
             the ground truth: a privileged, training-time signal) or ``"both"``.
         coverage_weight: Reward per m^2 of newly explored floor (ANS uses 0.02; 1.0 keeps PPO's returns O(10)).
@@ -57,6 +64,7 @@ class EnvSpec(StrictConfig):
     mapper: MapperChoice = "oracle"
     mapper_checkpoint: str | None = None
     mapper_image_size: int | None = 128
+    mapper_keyframe_every: int = 0
     reward: RewardPreset = "coverage"
     coverage_weight: float = 1.0
     occupancy_weight: float = 20.0
@@ -74,6 +82,12 @@ class EnvSpec(StrictConfig):
             raise ValueError(
                 f"EnvSpec: mapper='gpocc' needs mapper_checkpoint (e.g. {DEFAULT_GPOCC_CHECKPOINT!r})"
             )
+        if not (is_int(self.mapper_keyframe_every) and self.mapper_keyframe_every >= 0):
+            raise ValueError(
+                f"EnvSpec.mapper_keyframe_every must be an int >= 0, got {self.mapper_keyframe_every!r}"
+            )
+        if self.mapper_keyframe_every and self.mapper != "gpocc":
+            raise ValueError("EnvSpec.mapper_keyframe_every applies to mapper='gpocc' only; leave it 0")
         if not (is_int(self.image_size) and self.image_size >= 16):
             raise ValueError(f"EnvSpec.image_size must be an int >= 16, got {self.image_size!r}")
         if not (is_int(self.max_episode_steps) and self.max_episode_steps > 0):
@@ -105,6 +119,8 @@ class EnvSpec(StrictConfig):
             if self.mapper_image_size is not None and self.mapper_image_size != self.image_size:
                 size = int(self.mapper_image_size)
                 kwargs["mapper_kwargs"]["image_size"] = (size, size)
+            if self.mapper_keyframe_every:
+                kwargs["mapper_kwargs"]["keyframe_every"] = self.mapper_keyframe_every
         if self.env_id == "GPOcc/ExploreMultiView-v0":
             kwargs["camera"]["num_cameras"] = 4  # make() replaces the variant's camera dict as a whole
         return kwargs
@@ -249,6 +265,31 @@ def worker_env_builder(
     return build
 
 
+# Thread pools a SubprocVecEnv worker starts with one thread: OpenBLAS (NumPy), OpenMP and MKL read
+# these when the library loads, which in a worker happens before its env builder runs.
+WORKER_THREAD_VARS: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def one_thread_children() -> Iterator[None]:
+    """Within the block, processes started from this one get one thread per math library.
+
+    Sets :data:`WORKER_THREAD_VARS` to ``"1"`` (a value set already is kept) and restores the
+    environment after the block; the calling process's own libraries are loaded and do not change.
+    """
+    saved = {name: os.environ.get(name) for name in WORKER_THREAD_VARS}
+    for name in WORKER_THREAD_VARS:
+        os.environ.setdefault(name, "1")
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
 def make_vec_env(
     spec: EnvSpec,
     pool: ScenePoolSpec,
@@ -259,14 +300,20 @@ def make_vec_env(
 ) -> Any:
     """An SB3 ``VecEnv`` of ``n_envs`` copies (``SubprocVecEnv`` unless ``n_envs == 1`` or ``vec_env="dummy"``).
 
-    Each ``SubprocVecEnv`` worker runs torch on one thread: the workers share the machine's cores with
-    each other and the learner, and torch's OpenMP threads spin-wait when their cores are taken (the
-    learned mapper's step measured several times slower with 2 threads per worker on 2 cores).
+    Each ``SubprocVecEnv`` worker runs torch, OpenBLAS, OpenMP and MKL on one thread
+    (:func:`one_thread_children`): the workers share the machine's cores with each other and the
+    learner, and threads spin-wait when their cores are taken (the learned mapper's step measured
+    several times slower with 2 torch threads per worker on 2 cores; NumPy's OpenBLAS threads made
+    a lone 64 px learned-mapper env step 1.24 cores at 29 steps/s against 1.00 core at 33).
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
     subproc = vec_env == "subproc" and n_envs > 1
     fns = [worker_env_builder(spec, pool, r, n_envs, monitor_dir, one_thread=subproc) for r in range(n_envs)]
-    venv = SubprocVecEnv(fns) if subproc else DummyVecEnv(fns)
+    if subproc:
+        with one_thread_children():  # the workers start (and load NumPy) inside SubprocVecEnv()
+            venv = SubprocVecEnv(fns)
+    else:
+        venv = DummyVecEnv(fns)
     venv.seed(seed)
     return venv

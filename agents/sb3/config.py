@@ -78,6 +78,8 @@ class PolicyTrainConfig(StrictConfig):
         device: Torch device of the policy (``"cpu"``, ``"cuda"``, ``"auto"``).
         torch_threads: ``torch.set_num_threads`` for the learner process; None leaves torch's default.
             One thread is fastest for batch-1 rollout inference on a busy CPU (more threads spin-wait).
+        update_threads: ``torch.set_num_threads`` for the learner while it updates the policy between
+            rollouts (the workers wait then, so their cores are free); None: ``torch_threads``.
         tensorboard: Log to ``output_dir/tb``.
         progress_bar: Show SB3's progress bar.
     """
@@ -102,6 +104,7 @@ class PolicyTrainConfig(StrictConfig):
     features: FeaturesConfig = field(default_factory=FeaturesConfig)
     device: str = "cpu"
     torch_threads: int | None = 1
+    update_threads: int | None = None
     tensorboard: bool = True
     progress_bar: bool = False
 
@@ -120,10 +123,10 @@ class PolicyTrainConfig(StrictConfig):
             raise ValueError(
                 f"PolicyTrainConfig.time_limit_s must be positive or None, got {self.time_limit_s!r}"
             )
-        if self.torch_threads is not None and not (is_int(self.torch_threads) and self.torch_threads > 0):
-            raise ValueError(
-                f"PolicyTrainConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
-            )
+        for name in ("torch_threads", "update_threads"):
+            v = getattr(self, name)
+            if v is not None and not (is_int(v) and v > 0):
+                raise ValueError(f"PolicyTrainConfig.{name} must be a positive int or None, got {v!r}")
         if self.vec_env not in ("subproc", "dummy"):
             raise ValueError(f"PolicyTrainConfig.vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
         if self.algo_kwargs is not None and not isinstance(self.algo_kwargs, Mapping):

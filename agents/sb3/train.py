@@ -79,6 +79,29 @@ def _time_limit_callback(seconds: float) -> Any:
     return StopOnTimeLimit()
 
 
+def _update_threads_callback(rollout_threads: int, update_threads: int) -> Any:
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class UpdateThreads(BaseCallback):
+        """``update_threads`` torch threads for the update after each rollout, ``rollout_threads`` during one.
+
+        The workers of a synchronous vector env wait while the learner updates, so the update may use
+        their cores; during the rollout the learner's batch inference is fastest on one thread.
+        """
+
+        def _on_rollout_start(self) -> None:
+            torch.set_num_threads(rollout_threads)
+
+        def _on_rollout_end(self) -> None:
+            torch.set_num_threads(update_threads)
+
+        def _on_step(self) -> bool:
+            return True
+
+    return UpdateThreads()
+
+
 def save_model(model: Any, path: Path) -> Path:
     """``model.save`` to ``path`` (a ``.zip``) atomically, and its weights-only policy beside it.
 
@@ -127,6 +150,10 @@ def _callbacks(config: PolicyTrainConfig, out: Path) -> list[Any]:
     Checkpoint, SaveBestPolicy = _policy_callbacks()
 
     callbacks: list[Any] = []
+    if config.update_threads is not None:
+        import torch
+
+        callbacks.append(_update_threads_callback(torch.get_num_threads(), config.update_threads))
     if config.time_limit_s is not None:
         callbacks.append(_time_limit_callback(config.time_limit_s))
     per_call = max(config.n_envs, 1)  # callbacks count vector steps, the config counts env steps

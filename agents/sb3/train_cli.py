@@ -9,6 +9,12 @@ Examples:
 
 from __future__ import annotations
 
+import os
+
+# NumPy's OpenBLAS reads this when it loads: with one worker the env steps in this process, and its
+# small matrix products run faster on one thread than on spin-waiting ones (agents/env_factory.py).
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 import argparse
 import json
 import logging

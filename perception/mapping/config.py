@@ -51,6 +51,11 @@ class GPOccMapperConfig(StrictConfig):
         since the last integrated step; a step is a keyframe when either threshold is reached. A
         threshold of 0 takes no part (with only ``keyframe_translation`` set, turning in place
         integrates nothing); both 0 integrate every step.
+    keyframe_every: 0 (default): the two thresholds above decide. ``k >= 1``: a step is a keyframe
+        when its index since :meth:`~GPOccMapper.reset` is a multiple of ``k`` (the 1st, the
+        ``k+1``-th, ...), whatever the camera did; the thresholds must then be 0. Synchronous
+        vector-env workers whose episodes start together then integrate on the same steps, so no
+        worker waits on another's keyframe (``benchmarks/bench_ppo_throughput.py``).
     occupancy_threshold: How :meth:`GPOccMapper.labels` and :meth:`GPOccMapper.columns` decide that
         a voxel is occupied: None (default, the paper) takes the argmax of the 12 probabilities; a
         ``tau`` in (0, 1) requires ``1 - p_empty > tau`` (:func:`~perception.splatting.fields.
@@ -70,6 +75,7 @@ class GPOccMapperConfig(StrictConfig):
     splat_radius_sigmas: float | None = None
     keyframe_translation: float = 0.0
     keyframe_rotation_deg: float = 0.0
+    keyframe_every: int = 0
     occupancy_threshold: float | None = None
 
     def __post_init__(self) -> None:
@@ -103,6 +109,15 @@ class GPOccMapperConfig(StrictConfig):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not 0.0 <= v < math.inf:
                 raise ValueError(f"GPOccMapperConfig.{name} must be a finite number >= 0, got {v!r}")
+        k = self.keyframe_every
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ValueError(f"GPOccMapperConfig.keyframe_every must be an int >= 0, got {k!r}")
+        if k and (self.keyframe_translation or self.keyframe_rotation_deg):
+            raise ValueError(
+                f"GPOccMapperConfig.keyframe_every={k} integrates every {k}-th step whatever the camera "
+                "did: set keyframe_translation and keyframe_rotation_deg to 0 with it (they are "
+                f"{self.keyframe_translation} and {self.keyframe_rotation_deg})"
+            )
         if self.observed_margin < 0:
             raise ValueError(f"GPOccMapperConfig.observed_margin must be >= 0, got {self.observed_margin}")
         n = self.anchors_per_ray

@@ -40,7 +40,9 @@ steps see mostly the same view (0.25 m forward or a 30 deg turn with a 90 deg fi
 blocked step sees the same one), and the model is trained and evaluated on every 6th frame of a walk
 (:mod:`perception.data.walk`, the embodied protocol), so integrating keyframes only is what keyframe
 SLAM does: the map lags by at most the skipped steps, and the mapper's cost per env step falls with
-the share of keyframes (:attr:`GPOccMapper.keyframes` counts them).
+the share of keyframes (:attr:`GPOccMapper.keyframes` counts them). ``keyframe_every = k``
+replaces the motion rule by a fixed schedule, every ``k``-th step since :meth:`reset`: workers of a
+synchronous vector env then pay their keyframes on the same steps instead of waiting on each other's.
 
 Occupancy (``occupancy_field``): ``"incremental"`` (default) keeps the memory's field on the scene
 grid as running sums updated by the memory's changes (:class:`~perception.mapping.field.
@@ -311,12 +313,15 @@ class GPOccMapper(MapperBase):
         poses = [np.asarray(f.cam_to_world, dtype=np.float64) for f in frames]
         c = self.config
         last = self._key_poses
-        key = (
-            last is None
-            or len(last) != len(poses)
-            or (c.keyframe_translation == 0 and c.keyframe_rotation_deg == 0)
-        )
-        if not key:
+        if c.keyframe_every:  # by the step's index since reset (self.steps counts this step already)
+            key = (self.steps - 1) % c.keyframe_every == 0
+        else:
+            key = (
+                last is None
+                or len(last) != len(poses)
+                or (c.keyframe_translation == 0 and c.keyframe_rotation_deg == 0)
+            )
+        if not key and not c.keyframe_every:
             assert last is not None
             for old, new in zip(last, poses, strict=True):
                 moved = float(np.linalg.norm(new[:3, 3] - old[:3, 3]))

@@ -18,7 +18,8 @@ since the last integrated step; :mod:`perception.mapping.gpocc_mapper`), about e
 the frontier agent. Measured with ``benchmarks/bench_gpocc_mapper.py`` (500 frontier steps, 4 scenes):
 the env steps about twice as fast and the embodied IoU at the end is no lower than integrating every
 step (``benchmarks/results/mapper_loop.md``). ``mapper_kwargs={"keyframe_translation": 0,
-"keyframe_rotation_deg": 0}`` integrates every step.
+"keyframe_rotation_deg": 0}`` integrates every step, ``mapper_kwargs={"keyframe_every": k}``
+every ``k``-th step (the schedule that lets vector-env workers integrate on the same steps).
 
 A process forked from one that had imported torch may inherit a used OpenMP pool; before building
 the model there, torch is set to one thread (as PyTorch's own DataLoader workers are), which
@@ -142,6 +143,6 @@ def make_gpocc_mapper(checkpoint: str | Path | None = None, **kwargs: Any) -> La
         FileNotFoundError: ``checkpoint`` does not exist.
         ValueError: Unknown or invalid keyword arguments.
     """
-    if kwargs.get("config") is None:
-        kwargs = {**ENV_KEYFRAMES, **kwargs}
+    if kwargs.get("config") is None and not kwargs.get("keyframe_every"):
+        kwargs = {**ENV_KEYFRAMES, **kwargs}  # a fixed schedule (keyframe_every) replaces the motion rule
     return LazyGPOccMapper(default_checkpoint() if checkpoint is None else checkpoint, **kwargs)

@@ -42,6 +42,12 @@ def test_gpocc_mapper_sees_frames_at_its_training_size():
     assert spec.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt", "image_size": (128, 128)}
     same = EnvSpec(image_size=128, mapper="gpocc", mapper_checkpoint="model.pt")
     assert same.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt"}
+    scheduled = same.replace(mapper_keyframe_every=4)
+    assert scheduled.make_kwargs()["mapper_kwargs"] == {"checkpoint": "model.pt", "keyframe_every": 4}
+    with pytest.raises(ValueError, match="mapper_keyframe_every applies to mapper='gpocc' only"):
+        EnvSpec(mapper_keyframe_every=4)
+    with pytest.raises(ValueError, match="mapper_keyframe_every must be an int >= 0"):
+        same.replace(mapper_keyframe_every=-1)
 
 
 def test_a_subprocess_worker_runs_torch_on_one_thread(monkeypatch):
@@ -59,3 +65,30 @@ def test_a_subprocess_worker_runs_torch_on_one_thread(monkeypatch):
         assert calls == expected
         assert env.observation_space["rgb"].shape == (3, 64, 64)  # channels first, as SB3 wants
         env.close()
+
+
+def test_subprocess_workers_start_with_one_thread_per_math_library(monkeypatch):
+    """The workers' NumPy (OpenBLAS), OpenMP and MKL pools are sized when they load, in the worker."""
+    import os
+
+    from stable_baselines3.common import vec_env
+
+    from agents.env_factory import WORKER_THREAD_VARS, make_vec_env
+
+    seen: list[dict[str, str | None]] = []
+
+    class RecordingSubprocVecEnv:
+        def __init__(self, fns):
+            seen.append({name: os.environ.get(name) for name in WORKER_THREAD_VARS})
+            self.n_envs = len(fns)
+
+        def seed(self, seed):
+            return None
+
+    monkeypatch.setattr(vec_env, "SubprocVecEnv", RecordingSubprocVecEnv)
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # a caller's own choice is kept
+    venv = make_vec_env(EnvSpec(max_episode_steps=5), ScenePoolSpec(count=2), 2, seed=0)
+    assert venv.n_envs == 2
+    assert seen == [{"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "3", "MKL_NUM_THREADS": "1"}]
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"  # restored

@@ -157,6 +157,29 @@ def test_an_exported_policy_acts_the_same_without_its_optimizer(tmp_path):
     np.testing.assert_array_equal(
         policy.predict(obs, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
     )
+    with pytest.raises(ValueError, match="mapper='oracle'; mapper_checkpoint applies to a learned-mapper"):
+        export_policy(path, tmp_path / "retargeted", mapper_checkpoint="assets/checkpoints/gpocc_pp.pt")
+
+
+def test_an_exported_policy_can_name_another_mapper_checkpoint(tmp_path):
+    """The next round of active data: the same weights, the env reading a fine-tuned model."""
+    from assets import asset_path
+
+    shipped = asset_path("policies", "ppo_gpocc", "policy.pt")
+    model = tmp_path / "fine_tuned.pt"
+    model.write_bytes(b"a checkpoint")  # export only names it; the env reads it
+    out = export_policy(shipped, tmp_path / "next", mapper_checkpoint=str(model))
+    before = PolicyTrainConfig.load_json(shipped.parent / "train_config.json")
+    after = PolicyTrainConfig.load_json(out.parent / "train_config.json")
+    assert after.env == before.env.replace(mapper_checkpoint=str(model))
+    a, b = (
+        torch.load(out, weights_only=True)["state_dict"],
+        torch.load(shipped, weights_only=True)["state_dict"],
+    )
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)  # the same weights
+    with pytest.raises(FileNotFoundError, match="no mapper checkpoint at"):
+        export_policy(shipped, tmp_path / "none", mapper_checkpoint=str(tmp_path / "missing.pt"))
+    assert not (tmp_path / "none").exists()  # nothing written before the checks
 
 
 def test_the_shipped_policy_runs_from_the_evaluation_cli(tmp_path):

@@ -102,3 +102,39 @@ def test_a_failed_run_removes_the_files_it_created(tmp_path):
     with pytest.raises(TypeError, match="n_stepz"):
         train_policy(config)
     assert [p.name for p in (tmp_path / "run").iterdir()] == ["notes.txt"]  # what was there stays
+
+
+def test_update_threads_apply_to_the_update_only(tmp_path, monkeypatch):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    seen: dict[str, set[int]] = {"rollout": set(), "update": set()}
+    original = PPO.train
+
+    def recording_train(self):
+        seen["update"].add(torch.get_num_threads())
+        return original(self)
+
+    class RolloutThreads(BaseCallback):
+        def _on_step(self) -> bool:
+            seen["rollout"].add(torch.get_num_threads())
+            return True
+
+    monkeypatch.setattr(PPO, "train", recording_train)
+    before = torch.get_num_threads()
+    config = _config(
+        tmp_path,
+        total_timesteps=96,
+        eval_freq=0,
+        checkpoint_freq=0,
+        tensorboard=False,
+        algo_kwargs={"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        torch_threads=1,
+        update_threads=2,
+    )
+    train_policy(config, callbacks=[RolloutThreads()])
+    assert seen == {"rollout": {1}, "update": {2}}
+    assert torch.get_num_threads() == before  # the caller's setting comes back
+    with pytest.raises(ValueError, match="update_threads"):
+        PolicyTrainConfig(update_threads=0)

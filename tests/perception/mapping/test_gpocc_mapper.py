@@ -169,6 +169,29 @@ def test_keyframes_integrate_only_the_steps_that_moved_the_rig_far_enough(tmp_pa
     assert mapper.keyframes == 1 and len(mapper.memory) > 0
 
 
+def test_a_fixed_keyframe_schedule_integrates_every_kth_step_whatever_the_rig_did(tmp_path):
+    """keyframe_every=2: steps 0, 2, 4 since reset, also when the rig stands still; a reset restarts it."""
+    mapper = _mapper(tmp_path, mapper_kwargs={"keyframe_every": 2})
+    only_keys = _mapper(tmp_path)
+    mapper.reset(SCENE)
+    only_keys.reset(SCENE)
+    for step in range(5):
+        mapper.update(_frames(0))  # the rig does not move: the motion rule would integrate step 0 only
+        if step % 2 == 0:
+            only_keys.update(_frames(0))
+    assert (mapper.steps, mapper.keyframes) == (5, 3)
+    np.testing.assert_array_equal(mapper.labels(), only_keys.labels())
+    mapper.reset(SCENE)
+    for step in range(3):
+        mapper.update(_frames(step))
+    assert mapper.keyframes == 2  # steps 0 and 2 of the new episode
+    with pytest.raises(ValueError, match=r"keyframe_every=3 .*set keyframe_translation and"):
+        GPOccMapperConfig(keyframe_every=3, keyframe_translation=0.3)
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ValueError, match="keyframe_every must be an int"):
+            GPOccMapperConfig(keyframe_every=bad)
+
+
 def test_keyframes_by_rotation_and_bad_thresholds(tmp_path):
     from gpocc_env.mappers.protocol import Frame
 

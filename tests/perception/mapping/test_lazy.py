@@ -53,6 +53,12 @@ def test_the_envs_mapper_integrates_keyframes_unless_told_otherwise(checkpoint):
         for step in range(4):  # the rig moves 0.2 m a step: every second step reaches 0.3 m
             mapper.update(make_frames(step))
     assert (default.keyframes, every.keyframes) == (2, 4)
+    scheduled = make_mapper("gpocc", checkpoint=checkpoint, keyframe_every=3)  # replaces the motion rule
+    assert scheduled.config.keyframe_translation == scheduled.config.keyframe_rotation_deg == 0
+    scheduled.reset(SCENE)
+    for step in range(4):
+        scheduled.update(make_frames(step))
+    assert scheduled.keyframes == 2  # steps 0 and 3
 
 
 def test_bad_arguments_fail_at_construction_naming_mapper_kwargs(tmp_path, checkpoint):
