@@ -16,6 +16,7 @@ import json
 import logging
 import shutil
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -256,13 +257,17 @@ def _train_in(config: PolicyTrainConfig, algo: type, out: Path, extra_callbacks:
                 load_policy_into(model, config.resume)
         start_steps = int(model.num_timesteps)
         t0 = time.perf_counter()
-        model.learn(
-            total_timesteps=config.total_timesteps,
-            callback=_callbacks(config, out) + extra_callbacks,
-            tb_log_name=config.algo.lower(),
-            reset_num_timesteps=config.resume is None,
-            progress_bar=config.progress_bar,
-        )
+        with warnings.catch_warnings():
+            # The evaluation env is in-process on purpose (one episode at a time needs no worker);
+            # SB3's EvalCallback warns whenever its type differs from the training env's.
+            warnings.filterwarnings("ignore", message="Training and eval env are not of the same type")
+            model.learn(
+                total_timesteps=config.total_timesteps,
+                callback=_callbacks(config, out) + extra_callbacks,
+                tb_log_name=config.algo.lower(),
+                reset_num_timesteps=config.resume is None,
+                progress_bar=config.progress_bar,
+            )
         seconds = time.perf_counter() - t0
         path = save_model(model, out / "model.zip")
     finally:
