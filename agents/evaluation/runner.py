@@ -55,6 +55,10 @@ class PolicyEvalConfig(StrictConfig):
         when loaded (weights-only ``policy.pt`` files need no trust).
     video_episodes: Record a video of this many first episodes per agent.
     output_dir: Where :func:`write_outputs` puts the table, plot, JSON and videos.
+    torch_threads: ``torch.set_num_threads`` during the run (restored afterwards); None: torch's
+        default. Give 1 when other processes share the cores: torch's threads spin-wait on a taken
+        core (an evaluation with the learned mapper beside a 2-worker training run took 267 s for an
+        episode on torch's 2 threads and 37 s on 1).
     """
 
     split: Split = "val"
@@ -71,6 +75,7 @@ class PolicyEvalConfig(StrictConfig):
     trust_pickle: bool = False
     video_episodes: int = 0
     output_dir: str | None = None
+    torch_threads: int | None = None
 
     def __post_init__(self) -> None:
         for name in ("scenes", "episodes", "steps"):
@@ -81,6 +86,10 @@ class PolicyEvalConfig(StrictConfig):
             v = getattr(self, name)
             if not (is_int(v) and v >= 0):
                 raise ValueError(f"PolicyEvalConfig.{name} must be an int >= 0, got {v!r}")
+        if self.torch_threads is not None and not (is_int(self.torch_threads) and self.torch_threads > 0):
+            raise ValueError(
+                f"PolicyEvalConfig.torch_threads must be a positive int or None, got {self.torch_threads!r}"
+            )
         if self.mapper not in mapper_names():
             raise ValueError(
                 f"PolicyEvalConfig.mapper must be one of {list(mapper_names())}, got {self.mapper!r}"
@@ -249,9 +258,21 @@ def run_scripted_eval(
             mapping ``label -> factory(seed) -> agent`` (any object with ``reset`` / ``act``).
         config: Split, scenes, episodes, steps, mapper, seed, videos.
     """
-    from tqdm.auto import tqdm
+    import torch
 
     cfg = config or PolicyEvalConfig()
+    threads = torch.get_num_threads()
+    if cfg.torch_threads is not None:
+        torch.set_num_threads(cfg.torch_threads)
+    try:
+        return _run_all(agents, cfg)
+    finally:
+        torch.set_num_threads(threads)  # leave the caller's process as it was
+
+
+def _run_all(agents: Mapping[str, AgentFactory] | Sequence[str], cfg: PolicyEvalConfig) -> EvalResults:
+    from tqdm.auto import tqdm
+
     factories = resolve_agents(agents, cfg.deterministic_policies, cfg.trust_pickle)
     pool_spec = ScenePoolSpec(split=cfg.split, count=cfg.scenes, first=cfg.first_scene)
     env = make_env(cfg.env_spec(), pool_spec, render_mode="rgb_array" if cfg.video_episodes else None)

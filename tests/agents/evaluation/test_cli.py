@@ -35,6 +35,42 @@ def test_eval_config_and_agent_names_are_checked(tmp_path):
         PolicyEvalConfig(mapper="gpocc", mapper_checkpoint=str(tmp_path / "none.pt"))
     with pytest.raises(ValueError, match="steps"):
         PolicyEvalConfig(steps=0)
+    with pytest.raises(ValueError, match="torch_threads must be a positive int"):
+        PolicyEvalConfig(torch_threads=0)
+
+
+def test_torch_threads_hold_for_the_run_and_come_back(tmp_path, monkeypatch):
+    import torch
+
+    from agents.evaluation import runner
+
+    seen: list[int] = []
+    original = runner._run_episode
+
+    def recording(*args, **kwargs):
+        seen.append(torch.get_num_threads())
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(runner, "_run_episode", recording)
+    before = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        argv = [
+            "--agents",
+            "random",
+            "--scenes",
+            "1",
+            "--first-scene",
+            "1",
+            "--episodes",
+            "1",
+            "--steps",
+            "2",
+        ]
+        assert main([*argv, "--image-size", "32", "--torch-threads", "1", "--output-dir", str(tmp_path)]) == 0
+        assert seen == [1] and torch.get_num_threads() == 2
+    finally:
+        torch.set_num_threads(before)
 
 
 def test_evaluations_of_other_agents_merge_into_one_report(tmp_path, capsys):
