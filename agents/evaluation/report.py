@@ -97,14 +97,17 @@ def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation
 
 
 def plot_curves(results: EvalResults, path: str | Path) -> Path:
-    """Coverage m², coverage ratio and IoU against steps, a mean curve and ±std band per agent."""
+    """Coverage m², coverage ratio, IoU and scene IoU against steps, mean curves (±std bands for coverage)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     has_iou = any(r.iou for r in results.records)
-    fig, axes = plt.subplots(1, 3 if has_iou else 2, figsize=(15 if has_iou else 10, 4))
+    # The scene IoU panel needs every sample of it (results saved before it was recorded have none).
+    has_scene = has_iou and all(len(r.scene_iou) == len(r.iou) for r in results.records if r.iou)
+    panels = 2 + has_iou + has_scene
+    fig, axes = plt.subplots(1, panels, figsize=(5 * panels, 4))
     for agent in results.agents:
         for ax, key, label in (
             (axes[0], "area_m2", "explored area (m²)"),
@@ -120,10 +123,15 @@ def plot_curves(results: EvalResults, path: str | Path) -> Path:
         if has_iou:
             recs = [r for r in results.by_agent(agent) if r.iou]
             n = min(len(r.iou) for r in recs)
-            iou = np.array([r.iou[:n] for r in recs])
-            axes[2].plot(recs[0].metric_steps[:n], iou.mean(axis=0), marker="o", label=agent)
-            axes[2].set_xlabel("step")
-            axes[2].set_ylabel("IoU (observed voxels)")
+            metric_steps = recs[0].metric_steps[:n]
+            series = [("iou", "IoU (observed voxels)")]
+            if has_scene:
+                series.append(("scene_iou", "scene IoU (whole grid)"))
+            for ax, (key, label) in zip(axes[2:], series, strict=True):
+                values = np.array([getattr(r, key)[:n] for r in recs])
+                ax.plot(metric_steps, values.mean(axis=0), marker="o", label=agent)
+                ax.set_xlabel("step")
+                ax.set_ylabel(label)
     for ax in axes:
         ax.grid(alpha=0.3)
         ax.legend()

@@ -95,3 +95,19 @@ def test_evaluations_of_other_agents_merge_into_one_report(tmp_path, capsys):
     # other episodes: refused, naming the field
     assert main(["--merge", str(tmp_path / "random"), str(tmp_path / "short"), "--output-dir", str(out)]) != 0
     assert "differs from the first in ['steps']" in capsys.readouterr().err
+
+
+def test_results_saved_before_the_scene_iou_still_merge_and_plot(tmp_path):
+    """A results.json of an older run has no scene_iou samples: the plot leaves out that panel."""
+    common = ["--scenes", "1", "--first-scene", "1", "--episodes", "1", "--steps", "4", "--image-size", "32"]
+    old = tmp_path / "old"
+    assert main(["--agents", "random", *common, "--metric-every", "2", "--output-dir", str(old)]) == 0
+    data = json.loads((old / "results.json").read_text())
+    assert all(len(r["scene_iou"]) == 2 for r in data["records"])
+    for r in data["records"]:
+        del r["scene_iou"]
+    (old / "results.json").write_text(json.dumps(data))
+    out = tmp_path / "merged"
+    assert main(["--merge", str(old), "--output-dir", str(out)]) == 0
+    assert (out / "coverage.png").stat().st_size > 10_000
+    assert "| random |" in (out / "report.md").read_text()
