@@ -10,9 +10,7 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
-import os
-from collections.abc import Callable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -21,6 +19,7 @@ import numpy as np
 
 import gpocc_env  # noqa: F401  (registers the env ids)
 from gpocc_env.core.config import StrictConfig, is_int, is_number
+from gpocc_env.core.threads import one_thread_children
 from gpocc_env.mappers.registry import mapper_names
 from gpocc_env.scenes.cache import SceneCache
 from perception.default_checkpoint import DEFAULT_CHECKPOINT
@@ -263,31 +262,6 @@ def worker_env_builder(
         return Monitor(env, None if monitor_dir is None else f"{monitor_dir}/worker_{rank}")
 
     return build
-
-
-# Thread pools a SubprocVecEnv worker starts with one thread: OpenBLAS (NumPy), OpenMP and MKL read
-# these when the library loads, which in a worker happens before its env builder runs.
-WORKER_THREAD_VARS: tuple[str, ...] = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
-
-
-@contextmanager
-def one_thread_children() -> Iterator[None]:
-    """Within the block, processes started from this one get one thread per math library.
-
-    Sets :data:`WORKER_THREAD_VARS` to ``"1"`` (a value set already is kept) and restores the
-    environment after the block; the calling process's own libraries are loaded and do not change.
-    """
-    saved = {name: os.environ.get(name) for name in WORKER_THREAD_VARS}
-    for name in WORKER_THREAD_VARS:
-        os.environ.setdefault(name, "1")
-    try:
-        yield
-    finally:
-        for name, value in saved.items():
-            if value is None:
-                os.environ.pop(name, None)
-            else:
-                os.environ[name] = value
 
 
 def make_vec_env(

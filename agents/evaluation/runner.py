@@ -30,6 +30,7 @@ from agents.env_factory import (
 from agents.scripted.base import ScriptedAgent
 from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
+from gpocc_env.core.threads import torch_threads
 from gpocc_env.mappers.registry import mapper_names
 
 logger = logging.getLogger(__name__)
@@ -258,16 +259,9 @@ def run_scripted_eval(
             mapping ``label -> factory(seed) -> agent`` (any object with ``reset`` / ``act``).
         config: Split, scenes, episodes, steps, mapper, seed, videos.
     """
-    import torch
-
     cfg = config or PolicyEvalConfig()
-    threads = torch.get_num_threads()
-    if cfg.torch_threads is not None:
-        torch.set_num_threads(cfg.torch_threads)
-    try:
+    with torch_threads(cfg.torch_threads):  # the caller's process gets its count back
         return _run_all(agents, cfg)
-    finally:
-        torch.set_num_threads(threads)  # leave the caller's process as it was
 
 
 def _run_all(agents: Mapping[str, AgentFactory] | Sequence[str], cfg: PolicyEvalConfig) -> EvalResults:

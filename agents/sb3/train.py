@@ -27,6 +27,7 @@ from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
 from agents.sb3.policy_io import POLICY_FILE, load_policy_into, load_sb3_zip, save_policy
 from gpocc_env.core.files import atomic_path, atomic_write_text
+from gpocc_env.core.threads import torch_threads
 
 logger = logging.getLogger(__name__)
 
@@ -190,15 +191,8 @@ def train_policy(config: PolicyTrainConfig, callbacks: list[Any] | None = None) 
         config: The run.
         callbacks: Extra SB3 callbacks, after the run's own (time limit, checkpoints, evaluation).
     """
-    import torch
-
-    threads = torch.get_num_threads()
-    if config.torch_threads is not None:
-        torch.set_num_threads(config.torch_threads)
-    try:
+    with torch_threads(config.torch_threads):  # the caller's process gets its count back
         return _train(config, list(callbacks or []))
-    finally:
-        torch.set_num_threads(threads)  # leave the caller's process as it was
 
 
 def _train(config: PolicyTrainConfig, extra_callbacks: list[Any]) -> TrainResult:

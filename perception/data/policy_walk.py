@@ -33,9 +33,7 @@ no env, GL context or policy crosses a process.
 
 from __future__ import annotations
 
-import contextlib
 import os
-from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -46,6 +44,7 @@ from agents.sb3.config import PolicyTrainConfig, train_config_path
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import config_path_for
 from gpocc_env.agent import AgentPose
+from gpocc_env.core.threads import torch_threads
 from gpocc_env.scenes import SemanticScene
 from perception.data.walk import WalkConfig, start_pose
 
@@ -105,18 +104,6 @@ def check_policy_files(policy: str | Path) -> Path:
     return path
 
 
-@contextlib.contextmanager
-def _one_torch_thread() -> Iterator[None]:
-    import torch
-
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
-        yield
-    finally:
-        torch.set_num_threads(threads)
-
-
 def policy_walk(
     scene: SemanticScene,
     rng: np.random.Generator,
@@ -143,7 +130,7 @@ def policy_walk(
     start = start_pose(scene, rng, config)
     reset_seed = int(rng.integers(2**31 - 1))
     steps = (config.num_frames - 1) * config.frames_between
-    with _one_torch_thread():
+    with torch_threads(1):
         agent = PolicyAgent.load(path, deterministic=actions == "deterministic", name="data-set walk")
         if agent.train_config is None:  # check_policy_files found it: only a race gets here
             raise FileNotFoundError(f"policy_walk: the train_config.json of {path} went away")

@@ -73,7 +73,8 @@ def test_subprocess_workers_start_with_one_thread_per_math_library(monkeypatch):
 
     from stable_baselines3.common import vec_env
 
-    from agents.env_factory import WORKER_THREAD_VARS, make_vec_env
+    from agents.env_factory import make_vec_env
+    from gpocc_env.core.threads import WORKER_THREAD_VARS
 
     seen: list[dict[str, str | None]] = []
 
