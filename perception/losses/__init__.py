@@ -1,10 +1,11 @@
-"""Training losses (paper sec:loss): focal, Lovász-Softmax, geo_scal, sem_scal, Huber depth."""
+"""Training losses (paper sec:loss): focal, Lovász-Softmax, geo_scal, sem_scal, Huber depth (+ our opacity target)."""
 
 from __future__ import annotations
 
 from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, class_weights_from_frequencies, focal_loss
 from perception.losses.lovasz import lovasz_softmax
+from perception.losses.opacity import opacity_surface_loss
 from perception.losses.scal import geo_scal_loss, sem_scal_loss
 from perception.losses.total import LossConfig, total_loss
 
@@ -16,6 +17,7 @@ __all__ = [
     "focal_loss",
     "geo_scal_loss",
     "lovasz_softmax",
+    "opacity_surface_loss",
     "sem_scal_loss",
     "total_loss",
 ]

@@ -33,6 +33,9 @@ class LossConfig(StrictConfig):
         geo_scal_weight: Weight of MonoScene's geometry affinity term.
         sem_scal_weight: Weight of MonoScene's semantic affinity term.
         depth_weight: Weight of the Huber depth term.
+        opacity_weight: Weight of the opacity target (``perception/losses/opacity.py``; our
+            addition, 0 = the paper's objective), added by the training step, which has the
+            Gaussians.
         focal_alpha: Focal alpha (0.25).
         focal_gamma: Focal gamma (2).
         class_weights: 12 per-class focal weights (e.g. from
@@ -45,6 +48,7 @@ class LossConfig(StrictConfig):
     geo_scal_weight: float = 1.0
     sem_scal_weight: float = 1.0
     depth_weight: float = 1.0
+    opacity_weight: float = 0.0
     focal_alpha: float = 0.25
     focal_gamma: float = 2.0
     class_weights: tuple[float, ...] | None = None

@@ -62,6 +62,11 @@ class GPOccConfig(StrictConfig):
         max_offset: Bound of each residual component, metres (max_offset * tanh).
         prune_tau: Opacity pruning threshold at inference (sec:gs2occ, 0.01).
         splat: Gaussian-to-occupancy settings for the per-frame local-grid occupancy.
+        geometry_features: Add features of the surface the anchors' depth describes (world
+            height, normal, incidence, range; ``perception/models/geometry.py``) to F^(1/4), so that
+            the heads see where a surface is and not only how it looks. Our addition, not the
+            paper's; meant for the sensor-depth prior (off: the paper's model).
+        geometry_hidden: Width of that module's hidden convolutions.
         class_set: The classes the semantic logits cover (``gpocc_env.core.classes``): ``"indoor"``
             (Occ-ScanNet, 11 + empty) or ``"outdoor"`` (SurroundOcc's nuScenes set, 16 + empty).
     """
@@ -86,6 +91,8 @@ class GPOccConfig(StrictConfig):
     max_offset: float = 0.2
     prune_tau: float = DEFAULT_PRUNE_TAU
     splat: SplatConfig = field(default_factory=SplatConfig)
+    geometry_features: bool = False
+    geometry_hidden: int = 32
     class_set: ClassSetName = "indoor"
 
     def __post_init__(self) -> None:
@@ -106,7 +113,14 @@ class GPOccConfig(StrictConfig):
             raise ValueError(
                 f"GPOccConfig.backbone_widths must be 4 positive ints, got {self.backbone_widths}"
             )
-        for name in ("feature_dim", "num_anchors", "head_hidden", "fusion_blocks", "fusion_heads"):
+        for name in (
+            "feature_dim",
+            "num_anchors",
+            "head_hidden",
+            "fusion_blocks",
+            "fusion_heads",
+            "geometry_hidden",
+        ):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"GPOccConfig.{name} must be >= 1, got {getattr(self, name)}")
         if self.fusion_pool not in (1, 2, 4):

@@ -31,6 +31,7 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.gaussians import Gaussians, normalize, quat_multiply, rotmat_to_quat
 from perception.models.config import GPOccConfig
 from perception.models.fusion import FusionCache, RayConditionedFusion
+from perception.models.geometry import DepthGeometryEncoder
 from perception.models.heads import GaussianHead, OffsetHead
 from perception.models.ray_sampling import RaySampler
 from perception.priors import build_prior
@@ -94,6 +95,7 @@ class GPOccModel(nn.Module):
             c, config.head_hidden, config.scale_min, config.scale_range, config.num_classes - 1
         )
         self.offset_head = OffsetHead(c, config.head_hidden, config.max_offset) if config.offsets else None
+        self.geometry = DepthGeometryEncoder(c, config.geometry_hidden) if config.geometry_features else None
         self._cache: FusionCache | None = None
 
     # --- public API -----------------------------------------------------------------------------
@@ -112,7 +114,7 @@ class GPOccModel(nn.Module):
         attend to each other; without fusion the frames are independent.
         """
         self._check_inputs(images, intrinsics, cam_to_world, depth, local_grids)
-        prior = self._run_prior(images, intrinsics, depth)
+        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
         fused = prior[0]
         if self.fusion is not None:
             fused = self.fusion(prior[0], intrinsics, cam_to_world, step_ids)
@@ -141,7 +143,7 @@ class GPOccModel(nn.Module):
                 None: the config's ``cache_window``. A stream should keep one window throughout.
         """
         self._check_inputs(images, intrinsics, cam_to_world, depth, local_grids)
-        prior = self._run_prior(images, intrinsics, depth)
+        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
         fused = prior[0]
         if self.fusion is not None:
             if self._cache is None:
@@ -162,13 +164,14 @@ class GPOccModel(nn.Module):
             "ray_sampler": self.sampler,
             "gaussian_head": self.gaussian_head,
             "offset_head": self.offset_head,
+            "geometry": self.geometry,
         }
         counts = {k: sum(p.numel() for p in m.parameters()) if m is not None else 0 for k, m in parts.items()}
         counts["total"] = sum(p.numel() for p in self.parameters())
         return counts
 
     def warm_start(self, state: dict[str, Tensor]) -> list[str]:
-        """Load the weights of a model with the same or fewer optional modules (fusion, offsets).
+        """Load the weights of a model with the same or fewer optional modules (fusion, offsets, geometry).
 
         ``preset("gpocc_pp")`` from a trained ``preset("gpocc")``, for instance: every weight of the
         source is copied and the modules it lacks start as identities (a fusion that returns its
@@ -186,7 +189,8 @@ class GPOccModel(nn.Module):
             ValueError: the source has weights this model lacks, a module only in part, or weights
                 of another shape (another backbone, feature width or K).
         """
-        optional = {"fusion": self.fusion, "offset_head": self.offset_head}
+        optional = {"fusion": self.fusion, "offset_head": self.offset_head, "geometry": self.geometry}
+        optional = {name: module for name, module in optional.items() if module is not None}
         try:
             result = self.load_state_dict(state, strict=False)
         except RuntimeError as exc:
@@ -233,14 +237,20 @@ class GPOccModel(nn.Module):
             )
 
     def _run_prior(
-        self, images: Tensor, intrinsics: Tensor, depth: Tensor | None
+        self, images: Tensor, intrinsics: Tensor, cam_to_world: Tensor, depth: Tensor | None
     ) -> tuple[Tensor, Tensor, Tensor]:  # -> F^(1/4) [B, T, C, h, w], depth, predicted depth [B, T, h, w]
-        """Run the prior on all B * T images at once."""
+        """Run the prior on all B * T images at once (and add the geometry features when on)."""
         b, t = images.shape[:2]
         flat_depth = None if depth is None else depth.flatten(0, 1)
-        out = self.prior(images.flatten(0, 1), intrinsics.flatten(0, 1).to(images.dtype), flat_depth)
+        flat_k = intrinsics.flatten(0, 1).to(images.dtype)
+        out = self.prior(images.flatten(0, 1), flat_k, flat_depth)
         predicted = out.predicted_depth
-        f4 = out.features_quarter.unflatten(0, (b, t))  # [B, T, C, h, w]
+        feats = out.features_quarter  # [B*T, C, h, w]
+        if self.geometry is not None:
+            h, w = feats.shape[-2:]
+            rays = camera_rays(scale_intrinsics(flat_k, 0.25), h, w)  # [B*T, h, w, 3] camera
+            feats = feats + self.geometry(out.depth[:, 0], rays, cam_to_world.flatten(0, 1))
+        f4 = feats.unflatten(0, (b, t))  # [B, T, C, h, w]
         return f4, out.depth.unflatten(0, (b, t))[:, :, 0], predicted.unflatten(0, (b, t))[:, :, 0]
 
     def _decode(

@@ -25,7 +25,7 @@ from perception.models.config import PresetName
 DeviceName = Literal["auto", "cpu", "cuda"]
 _DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 # Fields added after training states were first written: a state without one counts as its default.
-_FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_scale")
+_FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_scale", "fresh_lr_scale")
 
 
 @dataclass(frozen=True)
@@ -52,6 +52,11 @@ class OccupancyTrainConfig(StrictConfig):
             the heads' (1 = one rate for the whole model). Below 1 the prior's features still adapt
             to the occupancy objective while moving away from stage 0's depth more slowly; stage 0
             itself uses ``prior_lr``. Not with ``freeze_prior``.
+        fresh_lr_scale: The learning rate of the modules that start as identities because
+            ``init_checkpoint`` lacks them (``GPOccModel.warm_start``: fusion, offsets, geometry), as a
+            multiple of the heads' in the occupancy stages. Their output layers start at zero and
+            AdamW moves a weight by about the lr per step, so at a fine-tune's lr (3e-5 to 1e-4) a
+            new module stays near zero for thousands of steps (1 = one rate).
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -84,6 +89,7 @@ class OccupancyTrainConfig(StrictConfig):
     prior_lr: float | None = None
     freeze_prior: bool = False
     prior_lr_scale: float = 1.0
+    fresh_lr_scale: float = 1.0
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -144,6 +150,8 @@ class OccupancyTrainConfig(StrictConfig):
             raise ValueError(
                 f"OccupancyTrainConfig.prior_lr_scale must be in (0, 1], got {self.prior_lr_scale!r}"
             )
+        if not self.fresh_lr_scale > 0:
+            raise ValueError(f"OccupancyTrainConfig.fresh_lr_scale must be > 0, got {self.fresh_lr_scale!r}")
         if self.freeze_prior and self.prior_lr_scale != 1:
             raise ValueError(
                 "OccupancyTrainConfig: freeze_prior=True keeps the prior fixed, so prior_lr_scale "

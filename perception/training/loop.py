@@ -33,10 +33,12 @@ from torch import Tensor, nn
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
+from gpocc_env.core.grid import VoxelGridSpec
 from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, local_grids_of
-from perception.losses import LossConfig, depth_huber_loss, total_loss
+from perception.losses import LossConfig, depth_huber_loss, opacity_surface_loss, total_loss
 from perception.models import GPOccModel
+from perception.models.gpocc import GPOccOutput
 from perception.training.config import OccupancyTrainConfig
 from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
 from perception.training.schedule import batch_indices, last_step_of_run, lr_factor
@@ -79,7 +81,7 @@ class TrainingStep(nn.Module):
             frames = slice(t - 1, None)
         # Floor the probabilities: a voxel no Gaussian reaches has exactly 0 for every class, so a class
         # present in the target but nowhere predicted gives sem_scal's BCE(0) (see PROB_FLOOR).
-        return total_loss(
+        loss, terms = total_loss(
             out.occupancy.clamp_min(PROB_FLOOR),
             batch["local_labels"][:, frames],
             batch["frustum"][:, frames],
@@ -88,6 +90,30 @@ class TrainingStep(nn.Module):
             gt_depth=batch["depth"][:, frames],
             intrinsics=batch["intrinsics"][:, frames],
         )
+        if self.loss_config.opacity_weight > 0:
+            first = 0 if not temporal else batch["images"].shape[1] - 1
+            opacity = self._opacity_term(out, batch, grids, first)
+            loss = loss + self.loss_config.opacity_weight * opacity
+            terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
+        return loss, terms
+
+    @staticmethod
+    def _opacity_term(
+        out: GPOccOutput, batch: dict[str, Tensor], grids: list[list[VoxelGridSpec]], first: int
+    ) -> Tensor:
+        """The opacity target's BCE, averaged over the scored Gaussians of every output frame."""
+        total, count = out.depth.sum() * 0.0, 0
+        for b, row in enumerate(out.gaussians_world):
+            for t, g in enumerate(row):
+                s, n = opacity_surface_loss(
+                    g.means,
+                    g.opacities,
+                    batch["local_labels"][b, first + t],
+                    batch["frustum"][b, first + t],
+                    grids[b][first + t],
+                )
+                total, count = total + s, count + n
+        return total / max(count, 1)
 
 
 class PriorStep(nn.Module):
@@ -143,15 +169,30 @@ class Trainer:
         self.out_dir = Path(config.out_dir)
         torch.manual_seed(config.seed)  # identical initial weights on every rank
         self.model = GPOccModel(config.model_config()).to(self.dist.device)
+        # The mapper rule calibrated for the init checkpoint's weights (its ``mapper_defaults``) is
+        # carried into this run's model.pt: the closest rule there is until it is calibrated again
+        # for the new weights (benchmarks/embodied_calibration.py); without it the mapper would fall
+        # back to the plain argmax.
+        self.inherited_rule: dict[str, Any] = {}
+        self.fresh_modules: list[str] = []
         if config.init_checkpoint:
             try:
-                fresh = self.model.warm_start(load_checkpoint(config.init_checkpoint).model.state_dict())
+                init = load_checkpoint(config.init_checkpoint)
+                fresh = self.model.warm_start(init.model.state_dict())
             except ValueError as exc:
                 raise ValueError(
                     f"OccupancyTrainConfig.init_checkpoint {config.init_checkpoint}: {exc}"
                 ) from exc
+            self.fresh_modules = fresh
             if fresh:
                 logger.info("%s lacks %s: they start as identities", config.init_checkpoint, fresh)
+            self.inherited_rule = dict(init.mapper_defaults)
+            if self.inherited_rule:
+                logger.info(
+                    "model.pt carries the mapper rule of %s (%s); calibrate it again for the new weights",
+                    config.init_checkpoint,
+                    self.inherited_rule,
+                )
         self.model.train()
         if config.freeze_prior:  # before DDP and AdamW: both see the trainable parameters only
             self.model.prior.requires_grad_(False)
@@ -187,15 +228,26 @@ class Trainer:
         """AdamW's groups and each group's lr factor in the occupancy stages.
 
         One group unless ``prior_lr_scale`` < 1 (so that states written before the option existed,
-        with one group, still resume); then the heads first, the prior second. The factors live
+        with one group, still resume); then the heads first, the prior second; the fresh modules
+        (``fresh_lr_scale`` != 1 and a warm start that added some) come last. The factors live
         outside the groups because a resumed optimiser takes its groups from the saved state.
         """
-        scale = self.config.prior_lr_scale
-        if scale == 1:
-            return [{"params": self.trainable}], [1.0]
-        prior = {id(p) for p in self.model.prior.parameters()}
-        heads = [p for p in self.trainable if id(p) not in prior]
-        return [{"params": heads}, {"params": [p for p in self.trainable if id(p) in prior]}], [1.0, scale]
+        scale, fresh_scale = self.config.prior_lr_scale, self.config.fresh_lr_scale
+        fresh = (
+            {id(p) for name in self.fresh_modules for p in getattr(self.model, name).parameters()}
+            if fresh_scale != 1
+            else set()
+        )
+        prior = {id(p) for p in self.model.prior.parameters()} if scale != 1 else set()
+        rest = [p for p in self.trainable if id(p) not in prior and id(p) not in fresh]
+        groups, scales = [{"params": rest}], [1.0]
+        if prior:
+            groups.append({"params": [p for p in self.trainable if id(p) in prior]})
+            scales.append(scale)
+        if fresh:  # last, so that a state of the two groups above still resumes without it
+            groups.append({"params": [p for p in self.trainable if id(p) in fresh]})
+            scales.append(fresh_scale)
+        return groups, scales
 
     def _writer(self) -> Any:
         try:
@@ -241,7 +293,7 @@ class Trainer:
         logs = {k: float(all_reduce_mean(v, self.dist)) for k, v in terms.items()}
         logs.update(lr=lr, grad_norm=float(grad_norm))
         if c.prior_lr_scale != 1:
-            logs["lr_prior"] = self.optimizer.param_groups[-1]["lr"]
+            logs["lr_prior"] = self.optimizer.param_groups[1]["lr"]
         return logs
 
     # --- the run --------------------------------------------------------------------------------
@@ -252,8 +304,10 @@ class Trainer:
             save_state(
                 self.out_dir / STATE_NAME, self.step, self.config.to_dict(), self.model, self.optimizer
             )
-            extra = {"step": self.step, "train_config": self.config.to_dict()}
-            save_checkpoint(path, self.model, extra=extra)
+            extra: dict[str, Any] = {"step": self.step, "train_config": self.config.to_dict()}
+            if self.inherited_rule:
+                extra["mapper_defaults_from"] = self.config.init_checkpoint
+            save_checkpoint(path, self.model, extra=extra, mapper_defaults=self.inherited_rule)
         barrier(self.dist)
         return path
 

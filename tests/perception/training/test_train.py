@@ -10,8 +10,10 @@ import pytest
 import torch
 import torch.multiprocessing as mp
 
-from perception.checkpoints import load_checkpoint
+from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import FrameDataset
+from perception.losses import LossConfig
+from perception.models import GPOccModel, preset
 from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.training import OccupancyTrainConfig, Trainer, TrainStateError, train
 from perception.training.loop import PriorStep, TrainingStep, _collate, mirror_frames
@@ -334,3 +336,60 @@ def test_init_from_gpocc_starts_gpocc_pp_where_gpocc_ends(tiny_train_data, tmp_p
     richer = trainer.run()
     with pytest.raises(ValueError, match=f"init_checkpoint {richer}.*lacks"):
         Trainer(_config(tiny_train_data, tmp_path / "back", preset="gpocc", init_checkpoint=str(richer)))
+
+
+def test_the_training_step_adds_the_term_only_when_weighted(tiny_train_data):
+    torch.manual_seed(0)
+    model = GPOccModel(preset("gpocc", **TINY_MODEL))
+    batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    plain_loss, plain = TrainingStep(model, LossConfig())(batch, temporal=False)
+    assert "opacity" not in plain
+    config = dataclasses.replace(LossConfig(), opacity_weight=0.5)
+    loss, terms = TrainingStep(model, config)(batch, temporal=False)
+    assert float(terms["opacity"]) > 0
+    torch.testing.assert_close(loss, plain_loss + 0.5 * terms["opacity"], atol=1e-5, rtol=1e-5)
+    loss.backward()
+    opacity_row = model.gaussian_head.mlp.out.weight.grad[7]  # the opacity logit's output row
+    assert float(opacity_row.abs().sum()) > 0
+
+
+def test_a_fine_tune_carries_the_mapper_rule_of_its_init_checkpoint(tiny_train_data, tmp_path):
+    source = train(_config(tiny_train_data, tmp_path / "a", monocular_steps=1, preset="gpocc"))
+    assert load_checkpoint(source).mapper_defaults == {}  # a run from scratch has no rule
+    ruled = tmp_path / "ruled.pt"
+    rule = {"occupancy_threshold": 0.65, "anchors_per_ray": 4}
+    save_checkpoint(ruled, load_checkpoint(source).model, mapper_defaults=rule)
+    tuned = load_checkpoint(
+        train(
+            _config(
+                tiny_train_data, tmp_path / "b", monocular_steps=1, preset="gpocc", init_checkpoint=str(ruled)
+            )
+        )
+    )
+    assert tuned.mapper_defaults == rule and tuned.extra["mapper_defaults_from"] == str(ruled)
+
+
+def test_modules_new_to_the_init_checkpoint_train_at_their_own_rate(tiny_train_data, tmp_path):
+    source = train(_config(tiny_train_data, tmp_path / "gpocc", monocular_steps=1, preset="gpocc"))
+    same = Trainer(_config(tiny_train_data, tmp_path / "one", init_checkpoint=str(source)))
+    assert len(same.optimizer.param_groups) == 1  # fresh_lr_scale 1: one rate
+    trainer = Trainer(
+        _config(
+            tiny_train_data,
+            tmp_path / "pp",
+            init_checkpoint=str(source),
+            fresh_lr_scale=10.0,
+            prior_lr_scale=0.5,
+        )
+    )
+    assert trainer.fresh_modules == ["fusion", "offset_head"]
+    rest, prior, fresh = trainer.optimizer.param_groups
+    n_fresh = sum(
+        p.numel() for m in (trainer.model.fusion, trainer.model.offset_head) for p in m.parameters()
+    )
+    assert sum(p.numel() for p in fresh["params"]) == n_fresh
+    assert sum(p.numel() for p in prior["params"]) == sum(p.numel() for p in trainer.model.prior.parameters())
+    trainer.train_step()
+    assert fresh["lr"] == pytest.approx(10.0 * rest["lr"]) and prior["lr"] == pytest.approx(0.5 * rest["lr"])
+    with pytest.raises(ValueError, match="fresh_lr_scale"):
+        _config(tiny_train_data, tmp_path, fresh_lr_scale=0.0)

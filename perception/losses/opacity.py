@@ -1,0 +1,77 @@
+"""An opacity target: a Gaussian whose centre lies in an occupied voxel is opaque, one in an empty voxel is not.
+
+The paper prunes Gaussians of opacity below tau = 0.01 at inference (sec:gs2occ). In our splat the
+geometry ignores the opacity (``opacity_geometry=False``, GaussianFormer-2), so the objective of
+paper eq. loss gives the opacity of a class a gradient only where that class competes with another
+one in a voxel; a ceiling's Gaussians seldom compete and their opacity drifts to ~0, and pruning
+then deletes the ceiling (benchmarks/results/perception.md, tenth session, "Why pruning removes
+whole classes"). This term, our addition and off by default (``LossConfig.opacity_weight`` = 0),
+gives every Gaussian a target from the ground truth it is trained on,
+
+    L_opa = mean over Gaussians of BCE(a_i, [label(voxel(mu_i)) != empty]),
+
+over the Gaussians whose centre lies in a scored voxel of the frame's local grid (inside the grid,
+inside the camera frustum, label known). The voxel lookup takes no gradient: the centres are
+trained by the occupancy terms, the opacity by this one (and by its share of the class vote).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import Tensor
+
+from gpocc_env.core.grid import VoxelGridSpec
+from perception.losses.focal import IGNORE_INDEX
+
+_EPS: float = 1e-6
+
+
+def surface_targets(
+    means: Tensor,  # [N, 3] world
+    labels: Tensor,  # [X, Y, Z] int class ids, 0 = empty, 255 = unknown
+    mask: Tensor,  # [X, Y, Z] bool: voxels inside the camera frustum
+    grid: VoxelGridSpec,
+) -> tuple[Tensor, Tensor]:  # -> (target [N] float 0 / 1, scored [N] bool)
+    """Whether each centre lies in an occupied voxel, and whether that voxel is scored at all."""
+    idx, inside = grid.world_to_index(means.detach().cpu().double().numpy())
+    idx = np.clip(idx, 0, np.asarray(grid.shape) - 1)
+    flat = torch.from_numpy(np.ravel_multi_index(idx.T, grid.shape)).to(labels.device)
+    label = labels.reshape(-1)[flat].long()
+    scored = torch.from_numpy(inside).to(labels.device) & mask.reshape(-1)[flat].bool()
+    scored &= label != IGNORE_INDEX
+    return (label > 0).to(means.dtype), scored
+
+
+def opacity_surface_loss(
+    means: Tensor,  # [N, 3] world
+    opacities: Tensor,  # [N] in (0, 1)
+    labels: Tensor,  # [X, Y, Z] int class ids, 0 = empty, 255 = unknown
+    mask: Tensor,  # [X, Y, Z] bool: voxels inside the camera frustum
+    grid: VoxelGridSpec,
+) -> tuple[Tensor, int]:  # -> (sum of the BCE over the scored Gaussians, their count)
+    """The BCE of the module docstring, summed (the caller averages over a batch)."""
+    target, scored = surface_targets(means, labels, mask, grid)
+    a = opacities[scored].clamp(_EPS, 1.0 - _EPS)
+    return F.binary_cross_entropy(a, target[scored], reduction="sum"), int(scored.sum())
+
+
+def opacity_surface_loss_reference(
+    means: Tensor, opacities: Tensor, labels: Tensor, mask: Tensor, grid: VoxelGridSpec
+) -> tuple[Tensor, int]:
+    """Per-Gaussian loop version of :func:`opacity_surface_loss` (for tests)."""
+    total, count = opacities.sum() * 0.0, 0
+    rotation, origin = np.asarray(grid.rotation), np.asarray(grid.origin)
+    for mu, a in zip(means.detach().double().numpy(), opacities, strict=True):
+        ijk = np.floor(((mu - origin) @ rotation) / grid.voxel_size).astype(int)
+        if np.any(ijk < 0) or np.any(ijk >= np.asarray(grid.shape)):
+            continue
+        i, j, k = (int(v) for v in ijk)
+        label = int(labels[i, j, k])
+        if not bool(mask[i, j, k]) or label == IGNORE_INDEX:
+            continue
+        a = a.clamp(_EPS, 1.0 - _EPS)
+        total = total - (torch.log(a) if label > 0 else torch.log(1.0 - a))
+        count += 1
+    return total, count

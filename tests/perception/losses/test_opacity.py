@@ -1,0 +1,59 @@
+"""The opacity target (perception/losses/opacity.py) against its per-Gaussian reference."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from gpocc_env.core.grid import VoxelGridSpec
+from perception.losses.opacity import opacity_surface_loss, opacity_surface_loss_reference, surface_targets
+
+
+def _grid() -> VoxelGridSpec:
+    yaw = 0.5
+    rotation = np.array([[np.cos(yaw), -np.sin(yaw), 0.0], [np.sin(yaw), np.cos(yaw), 0.0], [0.0, 0.0, 1.0]])
+    return VoxelGridSpec(
+        origin=np.array([0.2, -0.4, 0.0]), voxel_size=0.25, shape=(6, 5, 4), rotation=rotation
+    )
+
+
+def _scene(seed: int):
+    gen = torch.Generator().manual_seed(seed)
+    labels = torch.randint(0, 12, (6, 5, 4), generator=gen)
+    labels[0, 0, :] = 255  # unknown
+    mask = torch.rand(6, 5, 4, generator=gen) > 0.2
+    grid = _grid()
+    local = torch.rand(200, 3, generator=gen, dtype=torch.float64) * torch.tensor([2.0, 1.7, 1.3]) - 0.1
+    means = local @ torch.tensor(grid.rotation).T + torch.tensor(grid.origin)  # some fall outside
+    opacities = torch.rand(200, generator=gen, dtype=torch.float64).requires_grad_(True)
+    return means, opacities, labels, mask, grid
+
+
+def test_the_loss_equals_the_per_gaussian_reference_forward_and_backward():
+    means, opacities, labels, mask, grid = _scene(4)
+    fast, n_fast = opacity_surface_loss(means, opacities, labels, mask, grid)
+    slow, n_slow = opacity_surface_loss_reference(means, opacities, labels, mask, grid)
+    assert n_fast == n_slow and 0 < n_fast < 200  # some are outside, unknown or outside the frustum
+    torch.testing.assert_close(fast, slow, atol=1e-10, rtol=1e-9)
+    (g_fast,) = torch.autograd.grad(fast, opacities)
+    (g_slow,) = torch.autograd.grad(slow, opacities)
+    torch.testing.assert_close(g_fast, g_slow, atol=1e-10, rtol=1e-9)
+
+
+def test_targets_say_occupied_or_empty_and_skip_what_is_not_scored():
+    grid = VoxelGridSpec(origin=np.zeros(3), voxel_size=1.0, shape=(2, 1, 1))
+    labels = torch.tensor([0, 7]).view(2, 1, 1)
+    mask = torch.ones(2, 1, 1, dtype=torch.bool)
+    means = torch.tensor([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [2.5, 0.5, 0.5]])  # empty, occupied, outside
+    target, scored = surface_targets(means, labels, mask, grid)
+    assert target[:2].tolist() == [0.0, 1.0] and scored.tolist() == [True, True, False]
+    mask[1] = False
+    assert surface_targets(means, labels, mask, grid)[1].tolist() == [True, False, False]
+    # an opaque Gaussian on the surface and a faint one in empty space cost little; the reverse, much
+    good, _ = opacity_surface_loss(
+        means[:2], torch.tensor([0.1, 0.9]), labels, torch.ones(2, 1, 1).bool(), grid
+    )
+    bad, _ = opacity_surface_loss(
+        means[:2], torch.tensor([0.9, 0.1]), labels, torch.ones(2, 1, 1).bool(), grid
+    )
+    assert float(bad) > 5 * float(good)
