@@ -104,14 +104,15 @@ def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
 
 
 # file: (fusion, offsets, anchors per ray, prior, opacity pruning, embodied threshold, the mapper's
-# per-ray budget), as README and perception.md say; pruning off and each rule calibrated on train
-# (perception.md: eighth session; the per-ray budget of gpocc_pp.pt, ninth session)
+# per-ray budget, depth-geometry features), as README and perception.md say; pruning off and each
+# rule calibrated on train (perception.md: eighth session; the per-ray budget of gpocc_pp.pt, ninth
+# session; the geometry features of gpocc_pp_rgbd.pt, fourteenth session)
 SHIPPED = {
-    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.0, 0.9, 2),
-    "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995, None),
-    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995, None),
-    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9, None),
-    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.65, 4),
+    "gpocc_pp.pt": ("temporal", True, 16, "builtin", 0.0, 0.9, 2, False),
+    "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995, None, False),
+    "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995, None, False),
+    "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9, None, False),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.65, 4, True),
 }
 
 
@@ -122,7 +123,8 @@ def test_shipped_checkpoints_load_and_are_the_models_they_are_named_for(name):
     loaded = load_checkpoint(path)
     c, tau = loaded.config, loaded.mapper_defaults["occupancy_threshold"]
     budget = loaded.mapper_defaults.get("anchors_per_ray")
-    assert (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau, budget) == SHIPPED[name]
+    got = (c.fusion, c.offsets, c.num_anchors, c.prior, c.prune_tau, tau, budget, c.geometry_features)
+    assert got == SHIPPED[name]
     assert "calibration" in loaded.extra  # where the threshold came from
 
 
