@@ -60,9 +60,8 @@ def _make(workload: str):
         return lambda: float(x.sum())
     if workload == "keyframe":
         from perception.checkpoints import load_checkpoint
-        from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
-        model = load_checkpoint(DEFAULT_CHECKPOINT).model.eval()
+        model = load_checkpoint(_default_checkpoint()).model.eval()
         gen = torch.Generator().manual_seed(0)
         images = torch.rand(1, 1, 3, 64, 64, generator=gen)
         k = torch.tensor([[32.0, 0.0, 32.0], [0.0, 32.0, 32.0], [0.0, 0.0, 1.0]]).expand(1, 1, 3, 3)

@@ -38,32 +38,22 @@ _RANGE_SCALE: float = 0.25
 _EPS: float = 1e-8
 
 
-def _world_points(
-    depth: Tensor,  # [N, h, w] range along the unit ray, metres
-    rays: Tensor,  # [N, h, w, 3] unit rays, camera frame
-    cam_to_world: Tensor,  # [N, 4, 4] OpenCV camera to world
-) -> Tensor:  # -> [N, h, w, 3] world
-    R, o = cam_to_world[:, None, None, :3, :3], cam_to_world[:, None, None, :3, 3]
-    return (R @ (depth.unsqueeze(-1) * rays).unsqueeze(-1)).squeeze(-1) + o
-
-
 def geometry_inputs(
     depth: Tensor,  # [N, h, w] range along the unit ray, metres
     rays: Tensor,  # [N, h, w, 3] unit rays, camera frame
     cam_to_world: Tensor,  # [N, 4, 4] OpenCV camera to world
 ) -> Tensor:  # -> [N, 5, h, w]
     """The five input maps of the module docstring, batched."""
-    p = _world_points(depth, rays, cam_to_world)  # [N, h, w, 3] world
+    rays_w = (cam_to_world[:, None, None, :3, :3] @ rays.unsqueeze(-1)).squeeze(-1)  # [N, h, w, 3] world
     o = cam_to_world[:, None, None, :3, 3]
+    p = depth.unsqueeze(-1) * rays_w + o  # [N, h, w, 3] world: x_w = R (d r) + o
     # Central differences, one-sided at the border (replicate padding halves the step there).
     pad = F.pad(p.permute(0, 3, 1, 2), (1, 1, 1, 1), mode="replicate").permute(0, 2, 3, 1)
     du = pad[:, 1:-1, 2:] - pad[:, 1:-1, :-2]  # [N, h, w, 3] along columns (u)
     dv = pad[:, 2:, 1:-1] - pad[:, :-2, 1:-1]  # [N, h, w, 3] along rows (v)
     n = torch.cross(du, dv, dim=-1)
     n = n / (n.norm(dim=-1, keepdim=True) + _EPS)
-    to_camera = o - p
-    n = torch.where((n * to_camera).sum(-1, keepdim=True) < 0, -n, n)
-    rays_w = (cam_to_world[:, None, None, :3, :3] @ rays.unsqueeze(-1)).squeeze(-1)
+    n = torch.where((n * rays_w).sum(-1, keepdim=True) > 0, -n, n)  # towards the camera: o - p = -d r_w
     maps = [
         p[..., 2],
         p[..., 2] - o[..., 2],

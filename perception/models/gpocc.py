@@ -118,7 +118,7 @@ class GPOccModel(nn.Module):
         fused = prior[0]
         if self.fusion is not None:
             fused = self.fusion(prior[0], intrinsics, cam_to_world, step_ids)
-        return self._decode(prior, fused, intrinsics, cam_to_world, local_grids)
+        return self._decode(prior, fused, cam_to_world, local_grids)
 
     def reset_stream(self) -> None:
         """Forget the cached past steps (start of an episode)."""
@@ -149,7 +149,7 @@ class GPOccModel(nn.Module):
             if self._cache is None:
                 self._cache = self.fusion.new_cache()
             fused = self.fusion.stream(prior[0], intrinsics, cam_to_world, self._cache, window)
-        return self._decode(prior, fused, intrinsics, cam_to_world, local_grids)
+        return self._decode(prior, fused, cam_to_world, local_grids)
 
     @property
     def cached_steps(self) -> int:
@@ -190,7 +190,6 @@ class GPOccModel(nn.Module):
                 of another shape (another backbone, feature width or K).
         """
         optional = {"fusion": self.fusion, "offset_head": self.offset_head, "geometry": self.geometry}
-        optional = {name: module for name, module in optional.items() if module is not None}
         try:
             result = self.load_state_dict(state, strict=False)
         except RuntimeError as exc:
@@ -238,35 +237,40 @@ class GPOccModel(nn.Module):
 
     def _run_prior(
         self, images: Tensor, intrinsics: Tensor, cam_to_world: Tensor, depth: Tensor | None
-    ) -> tuple[Tensor, Tensor, Tensor]:  # -> F^(1/4) [B, T, C, h, w], depth, predicted depth [B, T, h, w]
-        """Run the prior on all B * T images at once (and add the geometry features when on)."""
+    ) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Run the prior on all B * T images at once (and add the geometry features when on).
+
+        Returns:
+            F^(1/4) ``[B, T, C, h, w]``, the range ``d`` and the predicted range ``[B, T, h, w]``, and
+            the unit rays of the 1/4-resolution pixels ``[B, T, h, w, 3]`` (camera frame), which the
+            geometry features and the anchors share.
+        """
         b, t = images.shape[:2]
         flat_depth = None if depth is None else depth.flatten(0, 1)
-        flat_k = intrinsics.flatten(0, 1).to(images.dtype)
-        out = self.prior(images.flatten(0, 1), flat_k, flat_depth)
-        predicted = out.predicted_depth
+        k = intrinsics.to(images.dtype)
+        out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth)
         feats = out.features_quarter  # [B*T, C, h, w]
+        rays = camera_rays(scale_intrinsics(k, 0.25), *feats.shape[-2:])  # [B, T, h, w, 3] camera
         if self.geometry is not None:
-            h, w = feats.shape[-2:]
-            rays = camera_rays(scale_intrinsics(flat_k, 0.25), h, w)  # [B*T, h, w, 3] camera
-            feats = feats + self.geometry(out.depth[:, 0], rays, cam_to_world.flatten(0, 1))
+            feats = feats + self.geometry(out.depth[:, 0], rays.flatten(0, 1), cam_to_world.flatten(0, 1))
         f4 = feats.unflatten(0, (b, t))  # [B, T, C, h, w]
-        return f4, out.depth.unflatten(0, (b, t))[:, :, 0], predicted.unflatten(0, (b, t))[:, :, 0]
+        depth_bt = out.depth.unflatten(0, (b, t))[:, :, 0]
+        return f4, depth_bt, out.predicted_depth.unflatten(0, (b, t))[:, :, 0], rays
 
     def _decode(
         self,
-        prior: tuple[Tensor, Tensor, Tensor],  # F^(1/4) [B, T, C, h, w], depth, predicted depth [B, T, h, w]
+        prior: tuple[
+            Tensor, Tensor, Tensor, Tensor
+        ],  # what _run_prior returns (F^(1/4), d, predicted d, rays)
         fused: Tensor,  # [B, T, C, h, w]
-        intrinsics: Tensor,  # [B, T, 3, 3] full resolution
         cam_to_world: Tensor,  # [B, T, 4, 4]
         local_grids: Sequence[Sequence[VoxelGridSpec]] | None,
     ) -> GPOccOutput:
         """Anchors, offsets and Gaussian attributes from the (fused) features; prune; splat."""
-        f4, depth, predicted = prior
+        f4, depth, predicted, rays = prior  # rays: [B, T, h, w, 3] camera
         b, t, _, h, w = f4.shape
         dtype = f4.dtype
         k = self.config.num_anchors
-        rays = camera_rays(scale_intrinsics(intrinsics.to(dtype), 0.25), h, w)  # [B, T, h, w, 3]
         feats = fused.permute(0, 1, 3, 4, 2)  # [B, T, h, w, C]
         anchors, _ = self.sampler.anchors(depth, rays, feats)  # [B, T, h, w, K, 3]
         # Anchor queries q = F~ (+) E (sec:ray, sec:oara), broadcast inside the heads.
