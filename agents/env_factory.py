@@ -25,6 +25,11 @@ from gpocc_env.scenes.cache import SceneCache
 from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
 RewardPreset = Literal["coverage", "occupancy", "both"]
+#: How a vector env runs its workers: ``subproc`` (SB3's ``SubprocVecEnv``, lockstep), ``dummy`` (in
+#: process) or ``free_running`` (worker processes that also hold a copy of the policy and collect
+#: a rollout on their own: agents/sb3/free_running.py).
+VecEnvKind = Literal["subproc", "dummy", "free_running"]
+VEC_ENV_KINDS: tuple[str, ...] = ("subproc", "dummy", "free_running")
 REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
 MapperChoice = str  # a name of gpocc_env.mappers.mapper_names() (the mapper registry)
 Split = Literal["train", "val", "test"]
@@ -269,12 +274,14 @@ def make_vec_env(
     pool: ScenePoolSpec,
     n_envs: int,
     seed: int,
-    vec_env: Literal["subproc", "dummy"] = "subproc",
+    vec_env: VecEnvKind = "subproc",
     monitor_dir: str | None = None,
 ) -> Any:
-    """An SB3 ``VecEnv`` of ``n_envs`` copies (``SubprocVecEnv`` unless ``n_envs == 1`` or ``vec_env="dummy"``).
+    """An SB3 ``VecEnv`` of ``n_envs`` copies (``SubprocVecEnv`` unless ``n_envs == 1`` or ``vec_env="dummy"``;
+    ``vec_env="free_running"``: a :class:`~agents.sb3.free_running.FreeRunningVecEnv`, one worker
+    process per env whatever ``n_envs``, so that the learner stays apart from the env).
 
-    Each ``SubprocVecEnv`` worker runs torch, OpenBLAS, OpenMP and MKL on one thread
+    Each worker process runs torch, OpenBLAS, OpenMP and MKL on one thread
     (:func:`one_thread_children`): the workers share the machine's cores with each other and the
     learner, and threads spin-wait when their cores are taken (the learned mapper's step measured
     several times slower with 2 torch threads per worker on 2 cores; NumPy's OpenBLAS threads made
@@ -282,9 +289,16 @@ def make_vec_env(
     """
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
 
-    subproc = vec_env == "subproc" and n_envs > 1
+    if vec_env not in VEC_ENV_KINDS:
+        raise ValueError(f"make_vec_env: vec_env must be one of {list(VEC_ENV_KINDS)}, got {vec_env!r}")
+    subproc = (vec_env == "subproc" and n_envs > 1) or vec_env == "free_running"
     fns = [worker_env_builder(spec, pool, r, n_envs, monitor_dir, one_thread=subproc) for r in range(n_envs)]
-    if subproc:
+    if vec_env == "free_running":
+        from agents.sb3.free_running import FreeRunningVecEnv
+
+        with one_thread_children():
+            venv = FreeRunningVecEnv(fns)
+    elif subproc:
         with one_thread_children():  # the workers start (and load NumPy) inside SubprocVecEnv()
             venv = SubprocVecEnv(fns)
     else:

@@ -6,7 +6,10 @@ Each run trains PPO (the defaults of ``agents.sb3.config``, 64 px images, the or
 ``--rollouts`` rollouts of ``--n-steps`` steps per worker. The first rollout is warm-up (scene
 generation, voxelisation, renderer start-up); the figure is env steps per second over the others,
 PPO updates included (what a training run sees), and the share of it spent collecting rollouts (the
-rest is the PPO update). 1 worker uses ``DummyVecEnv``, more ``SubprocVecEnv``.
+rest is the PPO update). ``--vec-env subproc`` (default): 1 worker uses ``DummyVecEnv``, more
+``SubprocVecEnv`` (lockstep: the learner samples every step's actions); ``--vec-env free_running``:
+one process per worker, each with a copy of the policy, collecting its rollout on its own
+(``agents/sb3/free_running.py``), then the same PPO update.
 ``--vector-env-steps N`` first times the vector env alone (random actions, no learner): a synchronous
 vector step lasts as long as its slowest worker's env step, so with the learned mapper, whose
 keyframe steps cost tens of times its other steps, the median and p90 show how often a worker waits.
@@ -14,7 +17,7 @@ keyframe steps cost tens of times its other steps, the median and p90 show how o
 Usage:
     PYOPENGL_PLATFORM=egl .venv/bin/python benchmarks/bench_ppo_throughput.py [--workers 1 2] [--n-steps 128] [--rollouts 3]
         [--mapper oracle|gpocc] [--n-epochs N] [--batch-size N] [--update-threads N] [--vector-env-steps N]
-        [--keyframe-every K]
+        [--keyframe-every K] [--vec-env subproc|free_running] [--repeats N]
 """
 
 from __future__ import annotations
@@ -108,6 +111,7 @@ def measure(
     algo_kwargs: dict[str, int] | None = None,
     update_threads: int | None = None,
     keyframe_every: int = 0,
+    vec_env: str = "subproc",
 ) -> tuple[float, float, float]:
     """``(steady env steps/s, whole-run env steps/s, share of the steady time spent collecting)``."""
     clock = RolloutClock()
@@ -118,6 +122,7 @@ def measure(
             env=env,
             train_scenes=ScenePoolSpec(split="train", count=2 * workers),
             n_envs=workers,
+            vec_env=vec_env,
             eval_freq=0,
             checkpoint_freq=0,
             tensorboard=False,
@@ -147,6 +152,18 @@ def main() -> None:
         help="learned mapper: integrate every k-th step (EnvSpec.mapper_keyframe_every); 0: the env's motion rule",
     )
     p.add_argument(
+        "--repeats",
+        type=int,
+        default=1,
+        help="run the worker counts this many times in turn and print the medians (the VM's speed drifts)",
+    )
+    p.add_argument(
+        "--vec-env",
+        choices=["subproc", "free_running"],
+        default="subproc",
+        help="PPO's collection: lockstep SubprocVecEnv, or free-running workers with a policy copy each",
+    )
+    p.add_argument(
         "--vector-env-steps",
         type=int,
         default=0,
@@ -160,6 +177,7 @@ def main() -> None:
         f"PPO on GPOcc/Explore-v0, 64 px, {args.mapper} mapper, n_steps={args.n_steps} per worker, "
         f"{algo_kwargs or 'default epochs / minibatch'}, update threads {args.update_threads or 1}, "
         f"keyframes {f'every {args.keyframe_every} steps' if args.keyframe_every else 'by motion'}, "
+        f"collection {args.vec_env}, "
         f"cpu threads={os.cpu_count()}"
     )
     if args.vector_env_steps:
@@ -176,13 +194,36 @@ def main() -> None:
         print("PPO:")
     print("| workers | env steps/s (steady) | env steps/s (whole run, start-up included) | time collecting |")
     print("| --- | --- | --- | --- |")
-    base = None
-    for w in args.workers:
-        steady, whole, collecting = measure(
-            w, args.n_steps, args.rollouts, args.mapper, algo_kwargs, args.update_threads, args.keyframe_every
+    steady_by_workers: dict[int, list[float]] = {w: [] for w in args.workers}
+    for rep in range(args.repeats):
+        base = None
+        for w in args.workers:
+            steady, whole, collecting = measure(
+                w,
+                args.n_steps,
+                args.rollouts,
+                args.mapper,
+                algo_kwargs,
+                args.update_threads,
+                args.keyframe_every,
+                args.vec_env,
+            )
+            base = base or steady
+            steady_by_workers[w].append(steady)
+            label = f"{w}" if args.repeats == 1 else f"{w} (repeat {rep + 1})"
+            print(
+                f"| {label} | {steady:.1f} ({steady / base:.2f}x) | {whole:.1f} | {collecting:.0%} |",
+                flush=True,
+            )
+    if args.repeats > 1:  # the machine's speed drifts between runs: the medians over the repeats
+        first = args.workers[0]
+        medians = {w: float(np.median(v)) for w, v in steady_by_workers.items()}
+        print(
+            "median over the repeats: "
+            + ", ".join(
+                f"{w} workers {m:.1f} env steps/s ({m / medians[first]:.2f}x)" for w, m in medians.items()
+            )
         )
-        base = base or steady
-        print(f"| {w} | {steady:.1f} ({steady / base:.2f}x) | {whole:.1f} | {collecting:.0%} |", flush=True)
 
 
 if __name__ == "__main__":

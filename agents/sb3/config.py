@@ -24,9 +24,9 @@ import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
-from agents.env_factory import EnvSpec, ScenePoolSpec
+from agents.env_factory import VEC_ENV_KINDS, EnvSpec, ScenePoolSpec, VecEnvKind
 from agents.sb3.features import FeaturesConfig
 from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
@@ -44,7 +44,6 @@ PPO_DEFAULTS: dict[str, Any] = {
     "max_grad_norm": 0.5,
 }
 ALGO_DEFAULTS: dict[str, dict[str, Any]] = {"PPO": PPO_DEFAULTS}
-VecEnvKind = Literal["subproc", "dummy"]
 CONFIG_FILE = "train_config.json"
 
 
@@ -61,7 +60,10 @@ class PolicyTrainConfig(StrictConfig):
         train_scenes: Procedural training scenes (shared out among the workers).
         eval_scenes: Held-out scenes of :class:`~stable_baselines3.common.callbacks.EvalCallback`.
         n_envs: Parallel workers.
-        vec_env: ``"subproc"`` (``SubprocVecEnv``) or ``"dummy"`` (in-process; always for one worker).
+        vec_env: ``"subproc"`` (``SubprocVecEnv``: lockstep, the learner samples every step's actions),
+            ``"dummy"`` (in-process; always for one worker) or ``"free_running"`` (PPO / A2C: each
+            worker holds a copy of the policy and collects its rollout on its own, the update is the
+            algorithm's; :mod:`agents.sb3.free_running`).
         seed: Seeds the algorithm, the envs and the scene draws.
         output_dir: Run folder: ``policy.pt`` + ``policy.json``, ``model.zip``, ``checkpoints/``, ``best/``,
             ``tb/``, ``monitor/``, the config.
@@ -127,8 +129,14 @@ class PolicyTrainConfig(StrictConfig):
             v = getattr(self, name)
             if v is not None and not (is_int(v) and v > 0):
                 raise ValueError(f"PolicyTrainConfig.{name} must be a positive int or None, got {v!r}")
-        if self.vec_env not in ("subproc", "dummy"):
-            raise ValueError(f"PolicyTrainConfig.vec_env must be 'subproc' or 'dummy', got {self.vec_env!r}")
+        if self.vec_env not in VEC_ENV_KINDS:
+            raise ValueError(
+                f"PolicyTrainConfig.vec_env must be one of {list(VEC_ENV_KINDS)}, got {self.vec_env!r}"
+            )
+        if self.vec_env == "free_running" and self.algo not in ("PPO", "A2C"):
+            raise ValueError(
+                f"PolicyTrainConfig.vec_env='free_running' collects for on-policy algorithms (PPO, A2C), not {self.algo!r}"
+            )
         if self.algo_kwargs is not None and not isinstance(self.algo_kwargs, Mapping):
             raise TypeError(
                 f"PolicyTrainConfig.algo_kwargs must be a mapping or None, got {type(self.algo_kwargs)}"

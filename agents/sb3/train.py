@@ -25,6 +25,7 @@ from agents.env_factory import make_vec_env
 from agents.sb3.algorithms import algorithm_class
 from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
+from agents.sb3.free_running import free_running
 from agents.sb3.policy_io import POLICY_FILE, load_policy_into, load_sb3_zip, save_policy
 from gpocc_env.core.files import atomic_path, atomic_write_text
 from gpocc_env.core.threads import torch_threads
@@ -228,6 +229,8 @@ def _train_in(config: PolicyTrainConfig, algo: type, out: Path, extra_callbacks:
     venv = make_vec_env(
         config.env, config.train_scenes, config.n_envs, config.seed, config.vec_env, str(out / "monitor")
     )
+    if config.vec_env == "free_running":
+        algo = free_running(algo)
     tb = str(out / "tb") if config.tensorboard else None
     try:
         if config.resume is not None and Path(config.resume).suffix.lower() == ".zip":

@@ -34,6 +34,7 @@ FRAME_KEYS: tuple[str, ...] = (
     "local_grid_to_world",
     "local_labels",
     "frustum_bits",
+    "labels",
 )
 
 
@@ -89,6 +90,7 @@ def frames_to_tensors(arrays: dict[str, np.ndarray], frames: slice) -> dict[str,
         "local_grid_to_world": torch.from_numpy(arrays["local_grid_to_world"][frames].copy()),  # [T, 4, 4]
         "local_labels": torch.from_numpy(arrays["local_labels"][frames].copy()),  # [T, 60, 60, 36] uint8
         "frustum": torch.from_numpy(frustum.reshape(t, *LOCAL_GRID_SHAPE)),  # [T, 60, 60, 36] bool
+        "labels": torch.from_numpy(arrays["labels"][frames].copy()),  # [T, H, W] uint8 rendered class ids
     }
 
 

@@ -1,4 +1,4 @@
-"""Training losses (paper sec:loss): focal, Lovász-Softmax, geo_scal, sem_scal, Huber depth (+ our opacity target)."""
+"""Training losses (paper sec:loss): focal, Lovász-Softmax, geo_scal, sem_scal, Huber depth (+ our opacity and per-pixel class targets)."""
 
 from __future__ import annotations
 
@@ -6,6 +6,7 @@ from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, class_weights_from_frequencies, focal_loss
 from perception.losses.lovasz import lovasz_softmax
 from perception.losses.opacity import opacity_surface_loss
+from perception.losses.pixel_semantics import pixel_semantic_loss
 from perception.losses.scal import geo_scal_loss, sem_scal_loss
 from perception.losses.total import LossConfig, total_loss
 
@@ -18,6 +19,7 @@ __all__ = [
     "geo_scal_loss",
     "lovasz_softmax",
     "opacity_surface_loss",
+    "pixel_semantic_loss",
     "sem_scal_loss",
     "total_loss",
 ]

@@ -36,6 +36,9 @@ class LossConfig(StrictConfig):
         opacity_weight: Weight of the opacity target (``perception/losses/opacity.py``; our
             addition, 0 = the paper's objective), added by the training step, which has the
             Gaussians.
+        pixel_semantic_weight: Weight of the per-pixel class target of the Gaussians' semantics
+            (``perception/losses/pixel_semantics.py``; our addition, 0 = the paper's objective), added
+            by the training step, which has the Gaussians and the rendered class images.
         focal_alpha: Focal alpha (0.25).
         focal_gamma: Focal gamma (2).
         class_weights: 12 per-class focal weights (e.g. from
@@ -49,6 +52,7 @@ class LossConfig(StrictConfig):
     sem_scal_weight: float = 1.0
     depth_weight: float = 1.0
     opacity_weight: float = 0.0
+    pixel_semantic_weight: float = 0.0
     focal_alpha: float = 0.25
     focal_gamma: float = 2.0
     class_weights: tuple[float, ...] | None = None

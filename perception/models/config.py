@@ -67,6 +67,10 @@ class GPOccConfig(StrictConfig):
             the heads see where a surface is and not only how it looks. Our addition, not the
             paper's; meant for the sensor-depth prior (off: the paper's model).
         geometry_hidden: Width of that module's hidden convolutions.
+        geometry_backbone: Also add such features (of the measured depth, a second module of the
+            same kind) to the backbone's 1/4 stage, before its 1/8 and 1/16 stages: there they
+            reach a receptive field the size of a piece of furniture, where the module on F^(1/4)
+            sees 9 x 9 cells. Needs the sensor-depth prior. Our addition, not the paper's.
         class_set: The classes the semantic logits cover (``gpocc_env.core.classes``): ``"indoor"``
             (Occ-ScanNet, 11 + empty) or ``"outdoor"`` (SurroundOcc's nuScenes set, 16 + empty).
     """
@@ -93,6 +97,7 @@ class GPOccConfig(StrictConfig):
     splat: SplatConfig = field(default_factory=SplatConfig)
     geometry_features: bool = False
     geometry_hidden: int = 32
+    geometry_backbone: bool = False
     class_set: ClassSetName = "indoor"
 
     def __post_init__(self) -> None:
@@ -138,6 +143,11 @@ class GPOccConfig(StrictConfig):
             raise ValueError(f"GPOccConfig.splat must be a SplatConfig, got {type(self.splat).__name__}")
         if not 0.0 <= self.prune_tau < 1.0:
             raise ValueError(f"GPOccConfig.prune_tau must be in [0, 1), got {self.prune_tau}")
+        if self.geometry_backbone and self.prior != "sensor_depth":
+            raise ValueError(
+                "GPOccConfig.geometry_backbone needs prior='sensor_depth' (it reads the measured depth), "
+                f"got prior={self.prior!r}"
+            )
         if self.class_set not in CLASS_SETS:
             raise ValueError(f"GPOccConfig.class_set must be one of {CLASS_SETS}, got {self.class_set!r}")
 

@@ -36,6 +36,7 @@ from perception.models.heads import GaussianHead, OffsetHead
 from perception.models.ray_sampling import RaySampler
 from perception.priors import build_prior
 from perception.priors.rays import camera_rays, scale_intrinsics
+from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.splatting import gaussians_to_occupancy
 
 
@@ -96,6 +97,11 @@ class GPOccModel(nn.Module):
         )
         self.offset_head = OffsetHead(c, config.head_hidden, config.max_offset) if config.offsets else None
         self.geometry = DepthGeometryEncoder(c, config.geometry_hidden) if config.geometry_features else None
+        self.backbone_geometry = (
+            DepthGeometryEncoder(config.backbone_widths[1], config.geometry_hidden)
+            if config.geometry_backbone
+            else None
+        )
         self._cache: FusionCache | None = None
 
     # --- public API -----------------------------------------------------------------------------
@@ -165,6 +171,7 @@ class GPOccModel(nn.Module):
             "gaussian_head": self.gaussian_head,
             "offset_head": self.offset_head,
             "geometry": self.geometry,
+            "backbone_geometry": self.backbone_geometry,
         }
         counts = {k: sum(p.numel() for p in m.parameters()) if m is not None else 0 for k, m in parts.items()}
         counts["total"] = sum(p.numel() for p in self.parameters())
@@ -189,7 +196,12 @@ class GPOccModel(nn.Module):
             ValueError: the source has weights this model lacks, a module only in part, or weights
                 of another shape (another backbone, feature width or K).
         """
-        optional = {"fusion": self.fusion, "offset_head": self.offset_head, "geometry": self.geometry}
+        optional = {
+            "fusion": self.fusion,
+            "offset_head": self.offset_head,
+            "geometry": self.geometry,
+            "backbone_geometry": self.backbone_geometry,
+        }
         try:
             result = self.load_state_dict(state, strict=False)
         except RuntimeError as exc:
@@ -248,9 +260,17 @@ class GPOccModel(nn.Module):
         b, t = images.shape[:2]
         flat_depth = None if depth is None else depth.flatten(0, 1)
         k = intrinsics.to(images.dtype)
-        out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth)
+        h4, w4 = images.shape[-2] // 4, images.shape[-1] // 4
+        rays = camera_rays(scale_intrinsics(k, 0.25), h4, w4)  # [B, T, h, w, 3] camera
+        if self.backbone_geometry is None:
+            out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth)
+        else:  # the measured range (0 where none), as the sensor prior reduces it
+            rng, valid = downsample_depth_to_range(
+                flat_depth.to(images.dtype), k.flatten(0, 1), 4, self.config.sensor_depth_reduce
+            )
+            extra = self.backbone_geometry(rng[:, 0], rays.flatten(0, 1), cam_to_world.flatten(0, 1))
+            out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth, quarter_extra=extra * valid)
         feats = out.features_quarter  # [B*T, C, h, w]
-        rays = camera_rays(scale_intrinsics(k, 0.25), *feats.shape[-2:])  # [B, T, h, w, 3] camera
         if self.geometry is not None:
             feats = feats + self.geometry(out.depth[:, 0], rays.flatten(0, 1), cam_to_world.flatten(0, 1))
         f4 = feats.unflatten(0, (b, t))  # [B, T, C, h, w]

@@ -67,9 +67,15 @@ class BuiltinBackbone(nn.Module):
         self.lateral16 = nn.Conv2d(w3, out_channels, 1)
         self.out = ConvNormAct(out_channels, out_channels)
 
-    def forward(self, x: Tensor) -> tuple[Tensor, Tensor]:
+    def forward(
+        self,
+        x: Tensor,  # [B, 3, H, W] normalised RGB
+        quarter_extra: Tensor | None = None,  # [B, w1, H/4, W/4] added to the 1/4 stage's output
+    ) -> tuple[Tensor, Tensor]:
         f2 = self.stem(x)
         c4 = self.stage4(f2)
+        if quarter_extra is not None:  # before the deeper stages, so they see it too
+            c4 = c4 + quarter_extra
         c8 = self.stage8(c4)
         c16 = self.stage16(c8)
         p8 = self.lateral8(c8) + F.interpolate(self.lateral16(c16), size=c8.shape[-2:], mode="nearest")
@@ -97,9 +103,10 @@ class BuiltinPrior(GeometryPrior):
         images: Tensor,  # [B, 3, H, W] RGB in [0, 1]
         intrinsics: Tensor,  # [B, 3, 3] pixels (unused: the prediction is image-only)
         depth: Tensor | None = None,  # [B, H, W] ignored
+        quarter_extra: Tensor | None = None,  # [B, widths[1], H/4, W/4] added inside the backbone
     ) -> PriorOutput:
         self.check_images(images, "BuiltinPrior")
-        f2, f4 = self.backbone(self.normalize_images(images))
+        f2, f4 = self.backbone(self.normalize_images(images), quarter_extra)
         d = self.depth_head(f4)
         return PriorOutput(
             features=f2,

@@ -115,6 +115,7 @@ class SensorDepthPrior(BuiltinPrior):
         images: Tensor,  # [B, 3, H, W] RGB in [0, 1]
         intrinsics: Tensor,  # [B, 3, 3] pixels, full resolution
         depth: Tensor | None = None,  # [B, H, W] z-depth metres, 0 = no hit
+        quarter_extra: Tensor | None = None,  # [B, widths[1], H/4, W/4] added inside the backbone
     ) -> PriorOutput:
         if depth is None:
             raise ValueError(
@@ -124,7 +125,7 @@ class SensorDepthPrior(BuiltinPrior):
             raise ValueError(
                 f"SensorDepthPrior: depth {list(depth.shape)} does not match images {list(images.shape)}"
             )
-        out = super().forward(images, intrinsics)
+        out = super().forward(images, intrinsics, quarter_extra=quarter_extra)
         rng, valid = downsample_depth_to_range(
             depth.to(images.dtype), intrinsics.to(images.dtype), 4, self.reduce
         )

@@ -36,7 +36,13 @@ from tqdm import tqdm
 from gpocc_env.core.grid import VoxelGridSpec
 from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, local_grids_of
-from perception.losses import LossConfig, depth_huber_loss, opacity_surface_loss, total_loss
+from perception.losses import (
+    LossConfig,
+    depth_huber_loss,
+    opacity_surface_loss,
+    pixel_semantic_loss,
+    total_loss,
+)
 from perception.models import GPOccModel
 from perception.models.gpocc import GPOccOutput
 from perception.training.config import OccupancyTrainConfig
@@ -95,7 +101,19 @@ class TrainingStep(nn.Module):
             opacity = self._opacity_term(out, batch, grids, first)
             loss = loss + self.loss_config.opacity_weight * opacity
             terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
+        if self.loss_config.pixel_semantic_weight > 0:
+            pixel = self._pixel_semantic_term(out, batch["labels"][:, frames])
+            loss = loss + self.loss_config.pixel_semantic_weight * pixel
+            terms = {**terms, "pixel_semantics": pixel.detach(), "total": loss.detach()}
         return loss, terms
+
+    @staticmethod
+    def _pixel_semantic_term(out: GPOccOutput, labels: Tensor) -> Tensor:  # labels: [B, T', H, W]
+        """The per-pixel class target over the output frames (unpruned in training: order (v, u, k))."""
+        b, t, h, w = out.depth.shape
+        sem = torch.stack([torch.stack([g.semantics for g in row]) for row in out.gaussians_world])
+        sem = sem.reshape(b * t, h, w, -1, sem.shape[-1])  # [B*T', h, w, K, C-1]
+        return pixel_semantic_loss(sem, labels.flatten(0, 1))
 
     @staticmethod
     def _opacity_term(
@@ -147,6 +165,8 @@ def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
     width = batch["images"].shape[-1]
     out["images"] = mirrored(batch["images"])
     out["depth"] = mirrored(batch["depth"])
+    if "labels" in batch:
+        out["labels"] = mirrored(batch["labels"])
     k = batch["intrinsics"].clone()
     k[flip, :, 0, 2] = width - k[flip, :, 0, 2]
     out["intrinsics"] = k

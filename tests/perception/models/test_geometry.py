@@ -116,3 +116,32 @@ def test_config_checks_and_a_richer_source_is_refused():
         _model(2).warm_start(richer)
     assert _model(1).num_parameters()["geometry"] == 0
     assert _model(1, geometry_features=True, geometry_hidden=8).num_parameters()["geometry"] > 0
+
+
+def test_the_backbone_module_starts_exact_from_a_source_without_it_and_is_wired_in(tiny_batch):
+    source = _model(1, geometry_features=True, geometry_hidden=8).eval()
+    model = _model(2, geometry_features=True, geometry_hidden=8, geometry_backbone=True)
+    assert model.warm_start(source.state_dict()) == ["backbone_geometry"]
+    model.eval()
+    images, K, c2w, depth = tiny_batch(b=1, t=2)
+    depth = depth.clone()
+    depth[:, :, :4, :4] = 0.0  # a block with no measurement: the module adds nothing there
+    with torch.no_grad():
+        want, got = source(images, K, c2w, depth), model(images, K, c2w, depth)
+        torch.testing.assert_close(
+            got.gaussians_world[0][1].semantics, want.gaussians_world[0][1].semantics, atol=1e-6, rtol=1e-5
+        )
+        model.backbone_geometry.net[-1].weight.normal_(0.0, 0.1)
+        model.backbone_geometry.net[-1].bias.normal_(0.0, 0.1)
+        moved = model(images, K, c2w, depth)
+    assert not torch.allclose(moved.gaussians_world[0][1].semantics, want.gaussians_world[0][1].semantics)
+    # the deeper stages see it: a gradient reaches its first layer through the prior's output
+    out = model(images, K, c2w, depth)
+    out.gaussians_world[0][0].semantics.sum().backward()
+    assert float(model.backbone_geometry.net[0].weight.grad.abs().sum()) > 0
+    assert model.num_parameters()["backbone_geometry"] > 0
+
+
+def test_the_backbone_module_needs_the_sensor_prior():
+    with pytest.raises(ValueError, match="geometry_backbone needs prior='sensor_depth'"):
+        preset("gpocc_pp", **{**SMALL, "geometry_backbone": True})

@@ -338,19 +338,32 @@ def test_init_from_gpocc_starts_gpocc_pp_where_gpocc_ends(tiny_train_data, tmp_p
         Trainer(_config(tiny_train_data, tmp_path / "back", preset="gpocc", init_checkpoint=str(richer)))
 
 
-def test_the_training_step_adds_the_term_only_when_weighted(tiny_train_data):
+_OPACITY_ROW, _SEMANTIC_ROWS = [7], list(range(8, 19))  # the Gaussian head's output rows (heads.py)
+
+
+@pytest.mark.parametrize(
+    ("weight", "term", "rows", "others"),
+    [
+        ("opacity_weight", "opacity", _OPACITY_ROW, _SEMANTIC_ROWS),
+        ("pixel_semantic_weight", "pixel_semantics", _SEMANTIC_ROWS, _OPACITY_ROW),
+    ],
+)
+def test_the_training_step_adds_an_extra_term_only_when_weighted(tiny_train_data, weight, term, rows, others):
     torch.manual_seed(0)
     model = GPOccModel(preset("gpocc", **TINY_MODEL))
     batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    assert batch["labels"].shape == batch["depth"].shape  # [B, T, H, W] rendered class ids
     plain_loss, plain = TrainingStep(model, LossConfig())(batch, temporal=False)
-    assert "opacity" not in plain
-    config = dataclasses.replace(LossConfig(), opacity_weight=0.5)
-    loss, terms = TrainingStep(model, config)(batch, temporal=False)
-    assert float(terms["opacity"]) > 0
-    torch.testing.assert_close(loss, plain_loss + 0.5 * terms["opacity"], atol=1e-5, rtol=1e-5)
-    loss.backward()
-    opacity_row = model.gaussian_head.mlp.out.weight.grad[7]  # the opacity logit's output row
-    assert float(opacity_row.abs().sum()) > 0
+    assert term not in plain
+    loss, terms = TrainingStep(model, dataclasses.replace(LossConfig(), **{weight: 0.5}))(
+        batch, temporal=False
+    )
+    assert float(terms[term]) > 0
+    torch.testing.assert_close(loss, plain_loss + 0.5 * terms[term], atol=1e-5, rtol=1e-5)
+    (loss - plain_loss).backward()  # the same forward twice: the gradient of the term alone
+    grad = model.gaussian_head.mlp.out.weight.grad
+    assert float(grad[rows].abs().sum()) > 0  # the term trains its own logits ...
+    assert float(grad[others].abs().max()) < 1e-6  # ... and not the others
 
 
 def test_a_fine_tune_carries_the_mapper_rule_of_its_init_checkpoint(tiny_train_data, tmp_path):
