@@ -102,6 +102,11 @@ class TrainingStep(nn.Module):
             loss = loss + self.loss_config.opacity_weight * opacity
             terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
         if self.loss_config.pixel_semantic_weight > 0:
+            if "labels" not in batch:
+                raise ValueError(
+                    "LossConfig.pixel_semantic_weight > 0 needs the rendered class images ('labels') in the "
+                    "batch; this data set's items have none: set pixel_semantic_weight to 0"
+                )
             pixel = self._pixel_semantic_term(out, batch["labels"][:, frames])
             loss = loss + self.loss_config.pixel_semantic_weight * pixel
             terms = {**terms, "pixel_semantics": pixel.detach(), "total": loss.detach()}

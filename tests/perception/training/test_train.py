@@ -364,6 +364,10 @@ def test_the_training_step_adds_an_extra_term_only_when_weighted(tiny_train_data
     grad = model.gaussian_head.mlp.out.weight.grad
     assert float(grad[rows].abs().sum()) > 0  # the term trains its own logits ...
     assert float(grad[others].abs().max()) < 1e-6  # ... and not the others
+    if term == "pixel_semantics":  # a data set without class images is a clear error
+        config = dataclasses.replace(LossConfig(), pixel_semantic_weight=1.0)
+        with pytest.raises(ValueError, match="rendered class images"):
+            TrainingStep(model, config)({k: v for k, v in batch.items() if k != "labels"}, temporal=False)
 
 
 def test_a_fine_tune_carries_the_mapper_rule_of_its_init_checkpoint(tiny_train_data, tmp_path):
