@@ -291,17 +291,16 @@ def make_vec_env(
 
     if vec_env not in VEC_ENV_KINDS:
         raise ValueError(f"make_vec_env: vec_env must be one of {list(VEC_ENV_KINDS)}, got {vec_env!r}")
-    subproc = (vec_env == "subproc" and n_envs > 1) or vec_env == "free_running"
-    fns = [worker_env_builder(spec, pool, r, n_envs, monitor_dir, one_thread=subproc) for r in range(n_envs)]
-    if vec_env == "free_running":
+    in_workers = vec_env == "free_running" or (vec_env == "subproc" and n_envs > 1)
+    fns = [
+        worker_env_builder(spec, pool, r, n_envs, monitor_dir, one_thread=in_workers) for r in range(n_envs)
+    ]
+    if not in_workers:
+        venv = DummyVecEnv(fns)
+    else:
         from agents.sb3.free_running import FreeRunningVecEnv
 
-        with one_thread_children():
-            venv = FreeRunningVecEnv(fns)
-    elif subproc:
-        with one_thread_children():  # the workers start (and load NumPy) inside SubprocVecEnv()
-            venv = SubprocVecEnv(fns)
-    else:
-        venv = DummyVecEnv(fns)
+        with one_thread_children():  # the workers start (and load NumPy) inside the constructor
+            venv = FreeRunningVecEnv(fns) if vec_env == "free_running" else SubprocVecEnv(fns)
     venv.seed(seed)
     return venv

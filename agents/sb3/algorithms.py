@@ -6,6 +6,10 @@ algorithm its file names) does not import the training module.
 
 from __future__ import annotations
 
+#: The on-policy algorithms: their policies get separate pi / vf heads, and they can collect with
+#: free-running workers (agents/sb3/free_running.py).
+ON_POLICY: tuple[str, ...] = ("PPO", "A2C")
+
 
 def algorithm_class(name: str) -> type:
     """The stable-baselines3 algorithm class called ``name`` (``PPO``, ``A2C``, ``DQN``, ``SAC``, ...)."""

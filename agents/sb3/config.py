@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.env_factory import VEC_ENV_KINDS, EnvSpec, ScenePoolSpec, VecEnvKind
+from agents.sb3.algorithms import ON_POLICY
 from agents.sb3.features import FeaturesConfig
 from gpocc_env.core.config import StrictConfig, is_int
 from gpocc_env.core.files import atomic_write_text
@@ -133,9 +134,9 @@ class PolicyTrainConfig(StrictConfig):
             raise ValueError(
                 f"PolicyTrainConfig.vec_env must be one of {list(VEC_ENV_KINDS)}, got {self.vec_env!r}"
             )
-        if self.vec_env == "free_running" and self.algo not in ("PPO", "A2C"):
+        if self.vec_env == "free_running" and self.algo not in ON_POLICY:
             raise ValueError(
-                f"PolicyTrainConfig.vec_env='free_running' collects for on-policy algorithms (PPO, A2C), not {self.algo!r}"
+                f"PolicyTrainConfig.vec_env='free_running' collects for on-policy algorithms {ON_POLICY}, not {self.algo!r}"
             )
         if self.algo_kwargs is not None and not isinstance(self.algo_kwargs, Mapping):
             raise TypeError(

@@ -223,6 +223,10 @@ class FreeRunningVecEnv(VecEnv):
     def _all(self, cmd: str, data: Sequence[Any]) -> list[Any]:
         for remote, d in zip(self.remotes, data, strict=True):
             remote.send((cmd, d))
+        return self._replies()
+
+    def _replies(self) -> list[Any]:
+        """Every worker's reply (all of them, so that none is left in a pipe); a worker's error is raised."""
         out = [remote.recv() for remote in self.remotes]
         for o in out:
             if isinstance(o, Exception):
@@ -246,11 +250,7 @@ class FreeRunningVecEnv(VecEnv):
             remote.send(("step", np.asarray(action)[None]))
 
     def step_wait(self) -> Any:
-        out = [remote.recv() for remote in self.remotes]
-        for o in out:
-            if isinstance(o, Exception):
-                raise o
-        obs, rewards, dones, infos = zip(*out, strict=True)
+        obs, rewards, dones, infos = zip(*self._replies(), strict=True)
         return self._stack(obs), np.concatenate(rewards), np.concatenate(dones), [i[0] for i in infos]
 
     def close(self) -> None:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.env_factory import make_vec_env
-from agents.sb3.algorithms import algorithm_class
+from agents.sb3.algorithms import ON_POLICY, algorithm_class
 from agents.sb3.config import CONFIG_FILE, PolicyTrainConfig
 from agents.sb3.features import ExploreFeaturesExtractor
 from agents.sb3.free_running import free_running
@@ -31,8 +31,6 @@ from gpocc_env.core.files import atomic_path, atomic_write_text
 from gpocc_env.core.threads import torch_threads
 
 logger = logging.getLogger(__name__)
-
-ON_POLICY = ("PPO", "A2C")
 
 
 @dataclass(frozen=True)
