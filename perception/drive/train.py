@@ -33,11 +33,11 @@ from perception.losses.focal import class_weights_from_frequencies
 from perception.models import GPOccModel
 from perception.training.schedule import batch_indices, last_step_of_run, lr_factor
 from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
+from perception.training.steps import PROB_FLOOR  # keeps sem_scal's BCE finite
 
 logger = logging.getLogger(__name__)
 
 MODEL_NAME = "model.pt"
-PROB_FLOOR = 1e-6  # as perception.training.loop.PROB_FLOOR: keeps sem_scal's BCE finite
 
 
 class DriveTrainer:

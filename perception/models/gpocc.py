@@ -126,6 +126,25 @@ class GPOccModel(nn.Module):
             fused = self.fusion(prior[0], intrinsics, cam_to_world, step_ids)
         return self._decode(prior, fused, cam_to_world, local_grids)
 
+    def semantic_and_depth(
+        self,
+        images: Tensor,  # [B, T, 3, H, W] RGB in [0, 1]
+        intrinsics: Tensor,  # [B, T, 3, 3] pixels, full resolution
+        cam_to_world: Tensor,  # [B, T, 4, 4] OpenCV camera to world
+        depth: Tensor | None = None,  # [B, T, H, W] z-depth metres (the sensor-depth prior needs it)
+    ) -> tuple[Tensor, Tensor]:  # -> [B, T, H/4, W/4, K, C-1] logits, [B, T, H/4, W/4] range (m)
+        """The Gaussians' class logits and the prior's predicted range, without anchors or splat.
+
+        What the pixel class stage trains (``perception.training.steps.SemanticStep``); the same
+        values as the ``semantics`` of :meth:`forward`'s unpruned Gaussians (order (v, u, k)) and
+        its ``predicted_depth``.
+        """
+        self._check_inputs(images, intrinsics, cam_to_world, depth, None)
+        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
+        fused = prior[0] if self.fusion is None else self.fusion(prior[0], intrinsics, cam_to_world)
+        logits = self.gaussian_head(fused.permute(0, 1, 3, 4, 2), self.sampler.embedding).semantics
+        return logits, prior[2]
+
     def reset_stream(self) -> None:
         """Forget the cached past steps (start of an episode)."""
         self._cache = None

@@ -8,6 +8,9 @@ Examples::
     # the same, after 2000 steps of the built-in prior alone on the depth loss (stage 0)
     python -m perception.training.cli --data-dir /work/gpocc_data/train --out-dir runs/gpocc_pp \
         --preset gpocc_pp --prior-steps 2000 --monocular-steps 600 --temporal-steps 300
+    # 2000 steps of the class logits alone on the rendered class images (4 frames each, no splat) first
+    python -m perception.training.cli --data-dir /work/gpocc_data/train --out-dir runs/gpocc_pp \
+        --preset gpocc_pp --semantic-steps 2000 --monocular-steps 300 --temporal-steps 200
     # GPOcc++ from a trained GPOcc: the fusion and the offsets start as identities (the shipped recipe)
     python -m perception.training.cli --data-dir /work/gpocc_data/train --out-dir runs/gpocc_pp \
         --preset gpocc_pp --init-checkpoint runs/gpocc/model.pt --monocular-steps 300 --temporal-steps 700

@@ -25,7 +25,14 @@ from perception.models.config import PresetName
 DeviceName = Literal["auto", "cpu", "cuda"]
 _DEVICES: tuple[str, ...] = ("auto", "cpu", "cuda")
 # Fields added after training states were first written: a state without one counts as its default.
-_FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = ("freeze_prior", "prior_lr_scale", "fresh_lr_scale")
+_FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = (
+    "freeze_prior",
+    "prior_lr_scale",
+    "fresh_lr_scale",
+    "semantic_steps",
+    "semantic_batch_size",
+    "semantic_lr",
+)
 
 
 @dataclass(frozen=True)
@@ -57,6 +64,13 @@ class OccupancyTrainConfig(StrictConfig):
             multiple of the heads' in the occupancy stages. Their output layers start at zero and
             AdamW moves a weight by about the lr per step, so at a fine-tune's lr (3e-5 to 1e-4) a
             new module stays near zero for thousands of steps (1 = one rate).
+        semantic_steps: Steps of the stage "semantic", after stage 0 and before stage 1: the Gaussians'
+            class logits alone on the per-pixel class target (``perception.losses.pixel_semantics``,
+            no splatting, about a tenth of a stage-1 step per frame on a CPU), frames randomly
+            mirrored; needs data sets with class images. 0 = none (our addition, not the paper's).
+        semantic_batch_size: Frames per process and semantic step.
+        semantic_lr: Peak learning rate of the semantic stage (None = ``lr``); the prior's group
+            follows it at ``prior_lr_scale``, as in the occupancy stages.
         monocular_steps: Stage 1 optimiser steps (T = 1 frames).
         temporal_steps: Stage 2 steps (clips of ``clip_length`` frames; history features cached).
             Needs a preset with temporal fusion.
@@ -90,6 +104,9 @@ class OccupancyTrainConfig(StrictConfig):
     freeze_prior: bool = False
     prior_lr_scale: float = 1.0
     fresh_lr_scale: float = 1.0
+    semantic_steps: int = 0
+    semantic_batch_size: int = 4
+    semantic_lr: float | None = None
     monocular_steps: int = 1000
     temporal_steps: int = 0
     clip_length: int = 4
@@ -116,6 +133,7 @@ class OccupancyTrainConfig(StrictConfig):
             raise ValueError(f"OccupancyTrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
         for name in (
             "prior_steps",
+            "semantic_steps",
             "monocular_steps",
             "temporal_steps",
             "warmup_steps",
@@ -125,20 +143,29 @@ class OccupancyTrainConfig(StrictConfig):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 0:
                 raise ValueError(f"OccupancyTrainConfig.{name} must be a non-negative int, got {v!r}")
-        for name in ("clip_length", "batch_size", "prior_batch_size", "checkpoint_every", "log_every"):
+        for name in (
+            "clip_length",
+            "batch_size",
+            "prior_batch_size",
+            "semantic_batch_size",
+            "checkpoint_every",
+            "log_every",
+        ):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"OccupancyTrainConfig.{name} must be a positive int, got {v!r}")
         if self.total_steps == 0:
             raise ValueError(
-                "OccupancyTrainConfig: prior_steps + monocular_steps + temporal_steps must be > 0"
+                "OccupancyTrainConfig: prior_steps + semantic_steps + monocular_steps + temporal_steps must be > 0"
             )
         if not self.lr > 0 or not 0 <= self.min_lr_ratio <= 1:
             raise ValueError(
                 f"OccupancyTrainConfig: need lr > 0 and 0 <= min_lr_ratio <= 1, got {self.lr}, {self.min_lr_ratio}"
             )
-        if self.prior_lr is not None and not self.prior_lr > 0:
-            raise ValueError(f"OccupancyTrainConfig.prior_lr must be > 0 or None, got {self.prior_lr}")
+        for name in ("prior_lr", "semantic_lr"):
+            v = getattr(self, name)
+            if v is not None and not v > 0:
+                raise ValueError(f"OccupancyTrainConfig.{name} must be > 0 or None, got {v}")
         if not isinstance(self.freeze_prior, bool):
             raise ValueError(f"OccupancyTrainConfig.freeze_prior must be a bool, got {self.freeze_prior!r}")
         if self.freeze_prior and self.prior_steps:
@@ -186,7 +213,7 @@ class OccupancyTrainConfig(StrictConfig):
 
     @property
     def total_steps(self) -> int:
-        return self.prior_steps + self.monocular_steps + self.temporal_steps
+        return self.prior_steps + self.semantic_steps + self.monocular_steps + self.temporal_steps
 
     def model_config(self) -> GPOccConfig:
         return preset(self.preset, **dict(self.model_overrides or {}))
@@ -209,11 +236,14 @@ class OccupancyTrainConfig(StrictConfig):
     def stage_of(self, step: int) -> tuple[str, int, int]:
         """``(stage name, step within the stage, stage length)`` of global step ``step`` (0-based).
 
-        The stages run in the order "prior", "monocular", "temporal" (empty ones are skipped).
+        The stages run in the order "prior", "semantic", "monocular", "temporal" (empty ones are skipped).
         """
         if step < self.prior_steps:
             return "prior", step, self.prior_steps
         step -= self.prior_steps
+        if step < self.semantic_steps:
+            return "semantic", step, self.semantic_steps
+        step -= self.semantic_steps
         if step < self.monocular_steps:
             return "monocular", step, self.monocular_steps
         return "temporal", step - self.monocular_steps, self.temporal_steps

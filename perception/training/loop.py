@@ -8,6 +8,10 @@ clipping, AdamW, and the lr of :func:`~perception.training.schedule.lr_factor`.
   frames per step, each mirrored left-right with probability 1/2 (image, depth and the principal
   point; seeded by step, so a resumed run draws the same flips). It stands in for the pretraining of
   the paper's priors (sec:ray) and costs milliseconds per frame, the full model's splat ~0.5 s.
+- Stage "semantic" (optional, our addition): the Gaussians' class logits alone on the per-pixel
+  class target, ``semantic_batch_size`` frames per step, mirrored as in stage 0, no splat
+  (:class:`~perception.training.steps.SemanticStep`); peak lr ``semantic_lr``, the prior's group at
+  ``prior_lr_scale`` of it as in the occupancy stages.
 - Stage 1 ("monocular"): each item is one frame (T = 1).
 - ``freeze_prior``: the occupancy stages keep the prior fixed (no autograd graph through it, so a
   step also costs less), the stage-0 prior used as a fixed feature extractor.
@@ -33,149 +37,21 @@ from torch import Tensor, nn
 from torch.nn.parallel import DistributedDataParallel
 from tqdm import tqdm
 
-from gpocc_env.core.grid import VoxelGridSpec
 from perception.checkpoints import load_checkpoint, save_checkpoint
-from perception.data import ClipDataset, FrameDataset, PriorFrameDataset, local_grids_of
-from perception.losses import (
-    LossConfig,
-    depth_huber_loss,
-    opacity_surface_loss,
-    pixel_semantic_loss,
-    total_loss,
-)
+from perception.data import ClipDataset, FrameDataset, PriorFrameDataset
 from perception.models import GPOccModel
-from perception.models.gpocc import GPOccOutput
 from perception.training.config import OccupancyTrainConfig
 from perception.training.distributed import DistInfo, all_reduce_mean, barrier, init_distributed
 from perception.training.schedule import batch_indices, last_step_of_run, lr_factor
 from perception.training.state import STATE_NAME, load_state, restore_rng, save_state
+from perception.training.steps import PriorStep, SemanticStep, TrainingStep, mirror_frames
 
 logger = logging.getLogger(__name__)
 
 MODEL_NAME = "model.pt"
-_STAGE_IDS = {"monocular": 0, "temporal": 1, "prior": 2}
-# perception.losses.scal._bce_one computes -(log(x).clamp(max=100)), i.e. +inf at x = 0 (the clamp is
-# meant for -log(x)); a floor of 1e-6 on the probabilities keeps every ratio > 0 and every loss finite.
-PROB_FLOOR = 1e-6
-
-
-class TrainingStep(nn.Module):
-    """Model + objective as one module, so that DDP wraps the whole step (streaming included)."""
-
-    def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
-        super().__init__()
-        self.model = model
-        self.loss_config = loss
-
-    def forward(self, batch: dict[str, Tensor], temporal: bool) -> tuple[Tensor, dict[str, Tensor]]:
-        grids = local_grids_of(batch)
-        model = self.model
-        keys = ("images", "intrinsics", "cam_to_world", "depth")
-        if not temporal:
-            out = model(*(batch[k] for k in keys), local_grids=grids)
-            frames = slice(None)
-        else:
-            t = batch["images"].shape[1]
-            model.reset_stream()
-            with torch.no_grad():  # history: features cached, no gradients (paper's stage 2)
-                for i in range(t - 1):
-                    model.stream_step(*(batch[k][:, i : i + 1] for k in keys))
-            out = model.stream_step(
-                *(batch[k][:, t - 1 :] for k in keys), local_grids=[row[-1:] for row in grids]
-            )
-            model.reset_stream()
-            frames = slice(t - 1, None)
-        # Floor the probabilities: a voxel no Gaussian reaches has exactly 0 for every class, so a class
-        # present in the target but nowhere predicted gives sem_scal's BCE(0) (see PROB_FLOOR).
-        loss, terms = total_loss(
-            out.occupancy.clamp_min(PROB_FLOOR),
-            batch["local_labels"][:, frames],
-            batch["frustum"][:, frames],
-            self.loss_config,
-            pred_depth=out.predicted_depth,
-            gt_depth=batch["depth"][:, frames],
-            intrinsics=batch["intrinsics"][:, frames],
-        )
-        if self.loss_config.opacity_weight > 0:
-            first = 0 if not temporal else batch["images"].shape[1] - 1
-            opacity = self._opacity_term(out, batch, grids, first)
-            loss = loss + self.loss_config.opacity_weight * opacity
-            terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
-        if self.loss_config.pixel_semantic_weight > 0:
-            if "labels" not in batch:
-                raise ValueError(
-                    "LossConfig.pixel_semantic_weight > 0 needs the rendered class images ('labels') in the "
-                    "batch; this data set's items have none: set pixel_semantic_weight to 0"
-                )
-            pixel = self._pixel_semantic_term(out, batch["labels"][:, frames])
-            loss = loss + self.loss_config.pixel_semantic_weight * pixel
-            terms = {**terms, "pixel_semantics": pixel.detach(), "total": loss.detach()}
-        return loss, terms
-
-    @staticmethod
-    def _pixel_semantic_term(out: GPOccOutput, labels: Tensor) -> Tensor:  # labels: [B, T', H, W]
-        """The per-pixel class target over the output frames (unpruned in training: order (v, u, k))."""
-        b, t, h, w = out.depth.shape
-        sem = torch.stack([torch.stack([g.semantics for g in row]) for row in out.gaussians_world])
-        sem = sem.reshape(b * t, h, w, -1, sem.shape[-1])  # [B*T', h, w, K, C-1]
-        return pixel_semantic_loss(sem, labels.flatten(0, 1))
-
-    @staticmethod
-    def _opacity_term(
-        out: GPOccOutput, batch: dict[str, Tensor], grids: list[list[VoxelGridSpec]], first: int
-    ) -> Tensor:
-        """The opacity target's BCE, averaged over the scored Gaussians of every output frame."""
-        total, count = out.depth.sum() * 0.0, 0
-        for b, row in enumerate(out.gaussians_world):
-            for t, g in enumerate(row):
-                s, n = opacity_surface_loss(
-                    g.means,
-                    g.opacities,
-                    batch["local_labels"][b, first + t],
-                    batch["frustum"][b, first + t],
-                    grids[b][first + t],
-                )
-                total, count = total + s, count + n
-        return total / max(count, 1)
-
-
-class PriorStep(nn.Module):
-    """Stage 0: the geometry prior alone, Huber loss on its range (paper sec:loss, L_depth)."""
-
-    def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
-        super().__init__()
-        self.prior = model.prior
-        self.loss_config = loss
-
-    def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
-        images, intrinsics = batch["images"], batch["intrinsics"]  # [B, T, 3, H, W]; [B, T, 3, 3] pixels
-        b, t = images.shape[:2]
-        pred = self.prior(images.flatten(0, 1), intrinsics.flatten(0, 1)).predicted_depth  # [B*T, 1, h, w]
-        loss = depth_huber_loss(
-            pred.view(b, t, *pred.shape[-2:]), batch["depth"], intrinsics, self.loss_config.huber_delta
-        )  # batch["depth"]: [B, T, H, W] z-depth, metres
-        return loss, {"total": loss.detach(), "depth": loss.detach()}
-
-
-def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
-    """Mirror the frames where ``flip`` ([B] bool) is set: image and depth left-right, ``cx -> W - cx``.
-
-    A mirrored frame is a valid frame of the mirrored scene, so the depth target stays exact.
-    """
-
-    def mirrored(x: Tensor) -> Tensor:  # [B, ...] -> same, the flagged items flipped along the last axis
-        return torch.where(flip.view(-1, *([1] * (x.ndim - 1))), x.flip(-1), x)
-
-    out = dict(batch)
-    width = batch["images"].shape[-1]
-    out["images"] = mirrored(batch["images"])
-    out["depth"] = mirrored(batch["depth"])
-    if "labels" in batch:
-        out["labels"] = mirrored(batch["labels"])
-    k = batch["intrinsics"].clone()
-    k[flip, :, 0, 2] = width - k[flip, :, 0, 2]
-    out["intrinsics"] = k
-    return out
+_STAGE_IDS = {"monocular": 0, "temporal": 1, "prior": 2, "semantic": 3}
+# The stages that train on single frames, mirrored left-right at random, at their own batch size.
+_FRAME_STAGES = ("prior", "semantic")
 
 
 def _collate(items: list[dict[str, Tensor]], device: torch.device) -> dict[str, Tensor]:
@@ -237,12 +113,19 @@ class Trainer:
             logger.info("resumed %s at step %d", state_path, self.step)
         self.step_module: nn.Module = TrainingStep(self.model, config.loss)
         self.prior_module: nn.Module = PriorStep(self.model, config.loss)
+        self.semantic_module: nn.Module = SemanticStep(self.model, config.loss)
         if self.dist.distributed:
             ids = [self.dist.device.index] if self.dist.device.type == "cuda" else None
             self.step_module = DistributedDataParallel(self.step_module, device_ids=ids)
             if config.prior_steps:  # its own DDP wrapper: stage 0 leaves the heads without gradients
                 self.prior_module = DistributedDataParallel(self.prior_module, device_ids=ids)
+            if config.semantic_steps:  # the offsets, opacities and scales get no gradient there
+                self.semantic_module = DistributedDataParallel(
+                    self.semantic_module, device_ids=ids, find_unused_parameters=True
+                )
         self.datasets: dict[str, Any] = {"monocular": FrameDataset(config.data_dir)}
+        if config.semantic_steps:  # the same frames (with their class images), in their own order
+            self.datasets["semantic"] = self.datasets["monocular"]
         if config.prior_steps:  # the monocular frames, same order, RGB-D only and kept in memory
             self.datasets["prior"] = PriorFrameDataset(config.data_dir)
         if config.temporal_steps:
@@ -286,14 +169,16 @@ class Trainer:
     def _batch(self, stage: str, stage_step: int) -> dict[str, Tensor]:
         ds = self.datasets[stage]
         c = self.config
-        size = c.prior_batch_size if stage == "prior" else c.batch_size
+        size = {"prior": c.prior_batch_size, "semantic": c.semantic_batch_size}.get(stage, c.batch_size)
         idx = batch_indices(
             stage_step, len(ds), size, self.dist.world_size, self.dist.rank, c.seed, _STAGE_IDS[stage]
         )
         batch = _collate([ds[i] for i in idx], self.dist.device)
-        if stage == "prior":
+        if stage in _FRAME_STAGES:
+            # Seeded by step (a resumed run draws the same flips); the semantic stage's own stream.
+            offset = 0 if stage == "prior" else 10**15
             gen = torch.Generator().manual_seed(
-                (c.seed * 1_000_003 + self.dist.rank) * 1_000_033 + stage_step
+                (c.seed * 1_000_003 + self.dist.rank) * 1_000_033 + stage_step + offset
             )
             batch = mirror_frames(batch, (torch.rand(len(idx), generator=gen) < 0.5).to(self.dist.device))
         return batch
@@ -301,13 +186,15 @@ class Trainer:
     def train_step(self) -> dict[str, float]:
         c = self.config
         stage, stage_step, stage_len = c.stage_of(self.step)
-        peak = c.prior_lr if stage == "prior" and c.prior_lr is not None else c.lr
+        peak = {"prior": c.prior_lr, "semantic": c.semantic_lr}.get(stage) or c.lr
         lr = peak * lr_factor(stage_step, stage_len, c.warmup_steps, c.min_lr_ratio)
         for group, scale in zip(self.optimizer.param_groups, self.lr_scales, strict=True):
             group["lr"] = lr if stage == "prior" else lr * scale
         batch = self._batch(stage, stage_step)
         if stage == "prior":
             loss, terms = self.prior_module(batch)
+        elif stage == "semantic":
+            loss, terms = self.semantic_module(batch)
         else:
             loss, terms = self.step_module(batch, temporal=stage == "temporal")
         self.optimizer.zero_grad(set_to_none=True)

@@ -16,7 +16,8 @@ from perception.losses import LossConfig
 from perception.models import GPOccModel, preset
 from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.training import OccupancyTrainConfig, Trainer, TrainStateError, train
-from perception.training.loop import PriorStep, TrainingStep, _collate, mirror_frames
+from perception.training.loop import _collate
+from perception.training.steps import PriorStep, SemanticStep, TrainingStep, mirror_frames
 from tests.perception.tiny_model import TINY_MODEL
 
 
@@ -132,11 +133,21 @@ def test_prior_lr_scale_resumes_exactly(tiny_train_data, tmp_path):
         torch.testing.assert_close(a, b, rtol=1e-5, atol=1e-6, msg=k)
 
 
-def test_stages_run_in_order_prior_monocular_temporal(tiny_train_data, tmp_path):
-    c = _config(tiny_train_data, tmp_path, prior_steps=2, monocular_steps=3, temporal_steps=1, clip_length=2)
+def test_stages_run_in_order_prior_semantic_monocular_temporal(tiny_train_data, tmp_path):
+    c = _config(
+        tiny_train_data,
+        tmp_path,
+        prior_steps=2,
+        semantic_steps=2,
+        monocular_steps=3,
+        temporal_steps=1,
+        clip_length=2,
+    )
     assert [c.stage_of(i)[:2] for i in range(c.total_steps)] == [
         ("prior", 0),
         ("prior", 1),
+        ("semantic", 0),
+        ("semantic", 1),
         ("monocular", 0),
         ("monocular", 1),
         ("monocular", 2),
@@ -181,7 +192,11 @@ def test_resume_is_exact(tiny_train_data, tmp_path):
 
 @pytest.mark.parametrize(
     ("field", "other_value"),
-    [("freeze_prior", {"freeze_prior": True}), ("prior_lr_scale", {"prior_lr_scale": 0.5})],
+    [
+        ("freeze_prior", {"freeze_prior": True}),
+        ("prior_lr_scale", {"prior_lr_scale": 0.5}),
+        ("semantic_steps", {"semantic_steps": 1}),
+    ],
 )
 def test_a_state_written_before_a_new_field_existed_still_resumes(
     tiny_train_data, tmp_path, field, other_value
@@ -214,6 +229,12 @@ def test_config_checks(tiny_train_data, tmp_path):
         _config(tiny_train_data, tmp_path, prior_steps=2, prior_batch_size=0)
     with pytest.raises(ValueError, match="prior_lr"):
         _config(tiny_train_data, tmp_path, prior_steps=2, prior_lr=0.0)
+    with pytest.raises(ValueError, match="semantic_batch_size"):
+        _config(tiny_train_data, tmp_path, semantic_steps=2, semantic_batch_size=0)
+    with pytest.raises(ValueError, match="semantic_steps"):
+        _config(tiny_train_data, tmp_path, semantic_steps=-1)
+    with pytest.raises(ValueError, match="semantic_lr"):
+        _config(tiny_train_data, tmp_path, semantic_steps=2, semantic_lr=-1.0)
     with pytest.raises(ValueError, match="prior_steps"):
         _config(tiny_train_data, tmp_path, prior_steps=-1)
     with pytest.raises(ValueError, match="freeze_prior"):
@@ -410,3 +431,82 @@ def test_modules_new_to_the_init_checkpoint_train_at_their_own_rate(tiny_train_d
     assert fresh["lr"] == pytest.approx(10.0 * rest["lr"]) and prior["lr"] == pytest.approx(0.5 * rest["lr"])
     with pytest.raises(ValueError, match="fresh_lr_scale"):
         _config(tiny_train_data, tmp_path, fresh_lr_scale=0.0)
+
+
+def _pixel_loss(model, data) -> float:
+    ds = FrameDataset(data)
+    with torch.no_grad():
+        return float(
+            sum(
+                SemanticStep(model, LossConfig())(_collate([ds[i]], torch.device("cpu")))[0]
+                for i in range(len(ds))
+            )
+        )
+
+
+def test_semantic_stage_trains_the_class_logits_and_lowers_the_pixel_loss(tiny_train_data, tmp_path):
+    trainer = Trainer(
+        _config(
+            tiny_train_data,
+            tmp_path,
+            preset="gpocc",
+            semantic_steps=30,
+            semantic_batch_size=2,
+            monocular_steps=0,
+            checkpoint_every=1000,
+        )
+    )
+    before_state = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    before = _pixel_loss(trainer.model, tiny_train_data)
+    trainer.run()
+    after = _pixel_loss(trainer.model, tiny_train_data)
+    assert after < 0.8 * before
+    state = trainer.model.state_dict()
+    assert any(
+        not torch.equal(state[k], before_state[k]) for k in state if k.startswith("prior.")
+    )  # the backbone learns the classes too
+    trainer.model.zero_grad(set_to_none=True)
+    loss, _ = SemanticStep(trainer.model, LossConfig())(
+        _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    )
+    loss.backward()
+    grad = trainer.model.gaussian_head.mlp.out.weight.grad
+    assert float(grad[_SEMANTIC_ROWS].abs().sum()) > 0  # the class logits train ...
+    assert float(grad[_OPACITY_ROW].abs().max()) == 0.0  # ... not the opacity ...
+    sampler = dict(trainer.model.sampler.named_parameters())
+    assert sampler.pop("embedding").grad is not None
+    assert sampler and all(p.grad is None for p in sampler.values())  # ... nor the anchors' extent
+
+
+def test_semantic_and_depth_are_the_forward_passes(tiny_train_data):
+    torch.manual_seed(0)
+    model = GPOccModel(preset("gpocc_pp", **TINY_MODEL)).train()
+    batch = _collate([FrameDataset(tiny_train_data)[i] for i in range(2)], torch.device("cpu"))
+    keys = ("images", "intrinsics", "cam_to_world", "depth")
+    logits, pred = model.semantic_and_depth(*(batch[k] for k in keys))  # [B, T, h, w, K, C-1]
+    out = model(*(batch[k] for k in keys))
+    torch.testing.assert_close(pred, out.predicted_depth)
+    b, t, h, w = out.depth.shape
+    assert logits.shape[:4] == (b, t, h, w)
+    for bi in range(b):
+        for ti in range(t):
+            torch.testing.assert_close(
+                logits[bi, ti].reshape(-1, logits.shape[-1]), out.gaussians_world[bi][ti].semantics
+            )
+
+
+def test_semantic_stage_needs_class_images(tiny_train_data):
+    model = GPOccModel(preset("gpocc", **TINY_MODEL))
+    batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    with pytest.raises(ValueError, match="semantic_steps"):
+        SemanticStep(model, LossConfig())({k: v for k, v in batch.items() if k != "labels"})
+
+
+def test_semantic_stage_has_its_own_peak_lr(tiny_train_data, tmp_path):
+    c = _config(
+        tiny_train_data, tmp_path, semantic_steps=2, semantic_lr=5e-3, monocular_steps=1, warmup_steps=0
+    )
+    trainer = Trainer(c)
+    assert trainer.train_step()["lr"] == pytest.approx(5e-3)  # the semantic stage's first step
+    trainer.train_step()
+    assert trainer.train_step()["lr"] == pytest.approx(c.lr)  # the monocular stage's own peak
