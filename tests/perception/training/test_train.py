@@ -324,6 +324,8 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
         tmp_path / "run",
         prior_steps=1,
         prior_batch_size=2,
+        semantic_steps=1,
+        semantic_batch_size=2,
         monocular_steps=2,
         temporal_steps=1,
         clip_length=2,
@@ -339,7 +341,7 @@ def test_two_process_ddp_ends_with_identical_weights(tiny_train_data, tmp_path):
         torch.testing.assert_close(a[k], b[k], rtol=0, atol=1e-6, msg=k)
         moved += int(not torch.allclose(a[k], init[k]))
     assert moved > len(a) // 2  # the weights did train
-    assert load_checkpoint(tmp_path / "run" / "model.pt").extra["step"] == 4  # 1 prior + 2 + 1
+    assert load_checkpoint(tmp_path / "run" / "model.pt").extra["step"] == 5  # 1 prior + 1 semantic + 2 + 1
 
 
 def test_train_function_returns_the_checkpoint(tiny_train_data, tmp_path):
