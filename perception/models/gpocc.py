@@ -119,11 +119,7 @@ class GPOccModel(nn.Module):
         Temporal fusion uses the causal, window-bounded mask; multi-view fusion lets the T frames
         attend to each other; without fusion the frames are independent.
         """
-        self._check_inputs(images, intrinsics, cam_to_world, depth, local_grids)
-        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
-        fused = prior[0]
-        if self.fusion is not None:
-            fused = self.fusion(prior[0], intrinsics, cam_to_world, step_ids)
+        prior, fused = self._fused_features(images, intrinsics, cam_to_world, depth, local_grids, step_ids)
         return self._decode(prior, fused, cam_to_world, local_grids)
 
     def semantic_and_depth(
@@ -139,9 +135,7 @@ class GPOccModel(nn.Module):
         values as the ``semantics`` of :meth:`forward`'s unpruned Gaussians (order (v, u, k)) and
         its ``predicted_depth``.
         """
-        self._check_inputs(images, intrinsics, cam_to_world, depth, None)
-        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
-        fused = prior[0] if self.fusion is None else self.fusion(prior[0], intrinsics, cam_to_world)
+        prior, fused = self._fused_features(images, intrinsics, cam_to_world, depth)
         logits = self.gaussian_head(fused.permute(0, 1, 3, 4, 2), self.sampler.embedding).semantics
         return logits, prior[2]
 
@@ -245,6 +239,24 @@ class GPOccModel(nn.Module):
         return fresh
 
     # --- internals ------------------------------------------------------------------------------
+    def _fused_features(
+        self,
+        images: Tensor,  # [B, T, 3, H, W]
+        intrinsics: Tensor,  # [B, T, 3, 3]
+        cam_to_world: Tensor,  # [B, T, 4, 4]
+        depth: Tensor | None,  # [B, T, H, W]
+        local_grids: Sequence[Sequence[VoxelGridSpec]] | None = None,
+        step_ids: Tensor | None = None,  # [T]
+    ) -> tuple[
+        tuple[Tensor, Tensor, Tensor, Tensor], Tensor
+    ]:  # -> (what _run_prior returns, F~ [B, T, C, h, w])
+        """Checked inputs -> the prior's outputs and the whole-sequence fused features (no streaming)."""
+        self._check_inputs(images, intrinsics, cam_to_world, depth, local_grids)
+        prior = self._run_prior(images, intrinsics, cam_to_world, depth)
+        if self.fusion is None:
+            return prior, prior[0]
+        return prior, self.fusion(prior[0], intrinsics, cam_to_world, step_ids)
+
     def _check_inputs(self, images, intrinsics, cam_to_world, depth, local_grids) -> None:
         if images.ndim != 5 or images.shape[2] != 3:
             raise ValueError(f"GPOccModel: images must be [B, T, 3, H, W], got {list(images.shape)}")

@@ -139,7 +139,8 @@ class SemanticStep(nn.Module):
     the geometry features, the fusion and the Gaussian head's shared layers train, the heads' other
     outputs and the ray sampler's extent get no gradient. The depth Huber loss of the occupancy
     stages (``depth_weight``) stays in, so that a prior that predicts depth keeps it while its
-    features learn the classes (with the sensor-depth prior it is constant).
+    features learn the classes (with the sensor-depth prior it trains the backbone's own depth head,
+    which fills the cells the sensor missed).
     """
 
     def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
