@@ -3,7 +3,8 @@
 The methods: the models given (by their role: ``gpocc_pp``, ``gpocc``, ``gpocc_fusion``,
 ``gpocc_no_ray_sampling``), the pruning ablation (the paper's Table 4: GPOcc at the other opacity
 pruning setting, "w/o opacity pruning" for a checkpoint that prunes, "with opacity pruning" at the
-paper's tau = 0.01 for one shipped unpruned), and the baselines on the main model: the oracle mapper
+paper's tau = 0.01 for one shipped unpruned; with all K anchors per ray and an unpruned row with all
+K beside it where the rule merges them), and the baselines on the main model: the oracle mapper
 and depth back-projection.
 
 Each model's embodied mapper starts from its checkpoint's ``mapper_defaults`` (the decision rule
@@ -54,6 +55,8 @@ WITH_PRUNING_NAME = f"with opacity pruning (tau = {PAPER_PRUNE_TAU})"
 EmbodiedRule = Literal["checkpoint", "argmax"]
 EMBODIED_RULES: tuple[str, ...] = ("checkpoint", "argmax")
 CARVING_SUFFIX = " + free-space carving"  # row of ``carving_of``: ROLE_NAMES[role] + this
+# The unpruned row beside the pruning ablation when the role's rule merges anchors per ray.
+ALL_ANCHORS_SUFFIX = " (all K anchors)"
 
 
 @dataclass(frozen=True)
@@ -64,7 +67,9 @@ class OccupancyEvalConfig(StrictConfig):
     checkpoints: ``((role, path), ...)``; roles are the keys of :data:`ROLE_NAMES`.
     main: Role whose model the depth back-projection baseline uses.
     pruning_ablation_of: Role evaluated again at the other opacity-pruning setting (None = skip):
-        without pruning if its checkpoint prunes, else with the paper's tau = 0.01.
+        without pruning if its checkpoint prunes, else with the paper's tau = 0.01. Where the
+        role's rule merges anchors per ray (``anchors_per_ray``), which needs every anchor, the
+        ablation keeps all K and adds the unpruned row with all K (``"<role> (all K anchors)"``).
     pruning_ablation_only: Score only that ablation row, not the checkpoints themselves (to split a
         long evaluation over parallel processes; merge them with ``cli --merge``).
     carving_of: Role evaluated again with the mapper's free-space carving on (None = skip); the
@@ -185,15 +190,25 @@ def evaluate(config: OccupancyEvalConfig) -> dict[str, Any]:
             methods.append(ModelMethod(ROLE_NAMES[role], models[role], config.device, settings))
             params[ROLE_NAMES[role]] = models[role].num_parameters()["total"]
             rules[ROLE_NAMES[role]] = settings.occupancy_threshold
-    pruning_name = ""
+    pruning_names: list[str] = []
     if config.pruning_ablation_of is not None:
         role = config.pruning_ablation_of
         pruning_name, prune_tau = pruning_ablation(models[role])
         settings = mapper_config(role)
-        ablated = with_prune_tau(models[role], prune_tau)  # same weights: no second read of the file
-        methods.append(ModelMethod(pruning_name, ablated, config.device, settings))
-        params[pruning_name] = models[role].num_parameters()["total"]
-        rules[pruning_name] = settings.occupancy_threshold
+        pair = [(pruning_name, with_prune_tau(models[role], prune_tau))]  # same weights: no second read
+        if settings.anchors_per_ray is not None:
+            # The per-ray merge needs every anchor of a ray, which pruning removes; both rows of the
+            # pair then keep all K anchors, so that they differ in the pruning alone.
+            settings = settings.replace(anchors_per_ray=None)
+            pair.append((ROLE_NAMES[role] + ALL_ANCHORS_SUFFIX, models[role]))
+            logger.info(
+                "pruning ablation of %s: both rows with all K anchors per ray (no per-ray merge)", role
+            )
+        for name, model in pair:
+            methods.append(ModelMethod(name, model, config.device, settings))
+            params[name] = models[role].num_parameters()["total"]
+            rules[name] = settings.occupancy_threshold
+            pruning_names.append(name)
     if config.carving_of is not None:
         name = ROLE_NAMES[config.carving_of] + CARVING_SUFFIX
         carving = mapper_config(config.carving_of, free_space_carving=True)
@@ -219,7 +234,7 @@ def evaluate(config: OccupancyEvalConfig) -> dict[str, Any]:
         "embodied_rules": rules,
         "ablation_sampling_pruning": [
             ROLE_NAMES["gpocc_no_ray_sampling"],
-            *([pruning_name] if config.pruning_ablation_of is not None else []),
+            *pruning_names,
             ROLE_NAMES["gpocc"],
         ],
         "ablation_components": [ROLE_NAMES["gpocc"], ROLE_NAMES["gpocc_fusion"], ROLE_NAMES["gpocc_pp"]],

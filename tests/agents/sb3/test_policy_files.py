@@ -16,10 +16,10 @@ from agents.evaluation.cli import main as eval_main
 from agents.sb3.algorithms import algorithm_class
 from agents.sb3.config import PolicyTrainConfig
 from agents.sb3.evaluate import main as evaluate_main
+from agents.sb3.export import export_policy
 from agents.sb3.policy_agent import PolicyAgent
 from agents.sb3.policy_io import (
     PolicyFileError,
-    export_policy,
     load_policy,
     load_policy_into,
     save_policy,

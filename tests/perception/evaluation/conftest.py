@@ -34,4 +34,7 @@ def tiny_checkpoints(tmp_path_factory):
     model = GPOccModel(preset("gpocc_pp", **TINY_MODEL, prune_tau=0.0))
     path = save_checkpoint(root / "calibrated.pt", model, mapper_defaults={"occupancy_threshold": 0.6})
     out["calibrated"] = str(path)
+    # the same again with the shipped RGB-D model's kind of rule: anchors merged per ray
+    rule = {"occupancy_threshold": 0.05, "anchors_per_ray": 1}
+    out["merged"] = str(save_checkpoint(root / "merged.pt", model, mapper_defaults=rule))
     return out

@@ -101,6 +101,33 @@ def test_each_checkpoints_calibrated_rule_is_the_default_and_an_unpruned_one_is_
     assert default["ablation_sampling_pruning"][1] == "with opacity pruning (tau = 0.01)"
 
 
+def test_the_pruning_ablation_of_a_rule_that_merges_anchors_pairs_two_rows_with_all_anchors(
+    eval_data, tiny_checkpoints, tmp_path
+):
+    config = OccupancyEvalConfig(
+        data_dir=str(eval_data),
+        out_dir=str(tmp_path / "merged"),
+        checkpoints=(("gpocc_pp", tiny_checkpoints["merged"]),),
+        pruning_ablation_of="gpocc_pp",
+        baselines=False,
+        frame_stride=6,
+        progress=False,
+    )
+    results = evaluate(config)
+    pruned, all_k = "with opacity pruning (tau = 0.01)", "GPOcc++ (all K anchors)"
+    assert set(results["embodied"]) == {"GPOcc++", pruned, all_k}
+    assert results["ablation_sampling_pruning"][1:3] == [pruned, all_k]
+    # the untrained head's opacities are ~0.5, so pruning at 0.01 removes nothing: the pair differs
+    # in the pruning alone, and here it scores the same
+    assert load_model(tiny_checkpoints["merged"]).config.prune_tau == 0.0
+    for protocol in ("embodied", "monocular"):
+        a = {k: v for k, v in results[protocol][pruned].items() if k != "fps"}
+        b = {k: v for k, v in results[protocol][all_k].items() if k != "fps"}
+        assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)  # NaN: a class never seen
+    assert results["embodied"][all_k]["tp"] + results["embodied"][all_k]["fp"] > 0  # not two empty maps
+    assert results["embodied_rules"][pruned] == results["embodied_rules"][all_k] == 0.05
+
+
 def test_the_pruning_ablation_takes_the_other_setting(tiny_checkpoints):
     pruned, unpruned = load_model(tiny_checkpoints["gpocc"]), load_model(tiny_checkpoints["calibrated"])
     assert pruned.config.prune_tau > 0 and unpruned.config.prune_tau == 0
