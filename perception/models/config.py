@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gpocc_env.core.classes import CLASS_SETS, ClassSetName, num_classes
-from gpocc_env.core.config import StrictConfig
+from gpocc_env.core.config import StrictConfig, coerce_value, field_types
 from perception.gaussians import DEFAULT_PRUNE_TAU
 from perception.splatting import SplatConfig
 
@@ -193,7 +193,8 @@ def preset(name: PresetName | str, **overrides: Any) -> GPOccConfig:
     - ``gpocc_no_ray_sampling``: the ablation "without volumetric ray sampling" (K = 1).
 
     Raises:
-        ValueError: for an unknown preset name (the message lists the known ones).
+        ValueError: for an unknown preset name (the message lists the known ones) or an unknown
+            field among ``overrides`` (a nested config may be a mapping, e.g. ``splat={"opacity_geometry": True}``).
     """
     base: dict[str, Any]
     if name == "gpocc":
@@ -207,4 +208,5 @@ def preset(name: PresetName | str, **overrides: Any) -> GPOccConfig:
     else:
         raise ValueError(f"preset: unknown name {name!r}; known presets: {PRESETS}")
     base.update(overrides)
-    return GPOccConfig().replace(**base)
+    hints = field_types(GPOccConfig)  # a nested config given as a mapping (JSON overrides): {"splat": {...}}
+    return GPOccConfig().replace(**{key: coerce_value(hints.get(key), value) for key, value in base.items()})

@@ -27,6 +27,14 @@ def test_preset_overrides_and_unknown_name():
         preset("gpocc", anchors=3)
 
 
+def test_a_preset_takes_a_nested_config_as_a_mapping():
+    # what a JSON --model-overrides gives: {"splat": {"opacity_geometry": true}}
+    cfg = preset("gpocc_pp", splat={"opacity_geometry": True})
+    assert cfg.splat == SplatConfig(opacity_geometry=True) and cfg.fusion == "temporal"
+    with pytest.raises(ValueError, match="'opacity_geom' -> 'opacity_geometry'"):
+        preset("gpocc_pp", splat={"opacity_geom": True})
+
+
 def test_dict_round_trip_and_unknown_keys():
     cfg = preset("gpocc_pp", splat=SplatConfig(radius_sigmas=4.0), backbone_widths=(8, 16, 16, 32))
     d = cfg.to_dict()
