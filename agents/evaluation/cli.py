@@ -19,8 +19,14 @@ import dataclasses
 import logging
 from pathlib import Path
 
-from agents.evaluation.report import markdown_report, write_outputs
-from agents.evaluation.runner import EvalResults, PolicyEvalConfig, merge_results, run_scripted_eval
+from agents.evaluation.report import markdown_report, paired_rows, write_outputs
+from agents.evaluation.runner import (
+    EvalResults,
+    PolicyEvalConfig,
+    merge_results,
+    resolve_agents,
+    run_scripted_eval,
+)
 from agents.sb3 import TRUST_PICKLE_HELP
 from gpocc_env.core.cli import add_debug_flag, run_cli
 from gpocc_env.core.config_flags import add_config_flags, config_from_flags
@@ -68,14 +74,24 @@ def build_parser() -> argparse.ArgumentParser:
         help="instead of running: join the results.json of these output folders (same episodes, other "
         "agents) into one report in --output-dir",
     )
+    p.add_argument(
+        "--paired-against",
+        default=None,
+        metavar="AGENT",
+        help="also tabulate every other agent minus this one, episode by episode (same scene and start)",
+    )
     add_eval_arguments(p, output_dir="outputs/eval")
     return p
 
 
-def publish_results(results: EvalResults, output_dir: str | None = None) -> None:
+def publish_results(
+    results: EvalResults, output_dir: str | None = None, paired_against: str | None = None
+) -> None:
     """Write the table, plot, JSON and videos of ``results`` and print the table and the paths."""
-    paths = write_outputs(results, output_dir)
-    print(markdown_report(results))
+    if paired_against is not None:
+        paired_rows(results, paired_against)  # a wrong agent name fails before anything is written
+    paths = write_outputs(results, output_dir, paired_against)
+    print(markdown_report(results, paired_against=paired_against))
     print("wrote " + ", ".join(str(p) for p in paths.values()))
 
 
@@ -92,9 +108,14 @@ def main(argv: list[str] | None = None) -> int:
                 if not path.is_file():
                     raise FileNotFoundError(f"--merge: no results.json in {folder}")
                 parts.append(EvalResults.load_json(path))
-            publish_results(merge_results(parts), args.output_dir)
+            publish_results(merge_results(parts), args.output_dir, args.paired_against)
             return
-        publish_results(run_scripted_eval(args.agents, eval_config_from_args(args)))
+        config = eval_config_from_args(args)
+        if args.paired_against is not None:  # checked before the episodes run, not after
+            names = list(resolve_agents(args.agents, config.deterministic_policies, config.trust_pickle))
+            if args.paired_against not in names:
+                raise ValueError(f"--paired-against {args.paired_against!r} is not one of the agents {names}")
+        publish_results(run_scripted_eval(args.agents, config), paired_against=args.paired_against)
 
     return run_cli(run, parser, args.debug)
 

@@ -46,6 +46,43 @@ def summary_rows(results: EvalResults) -> list[dict[str, str]]:
     return rows
 
 
+def paired_rows(results: EvalResults, reference: str) -> list[dict[str, str]]:
+    """Each other agent against ``reference``, episode by episode (same scene, start and seed).
+
+    The mean ± std of the per-episode differences (agent - reference) of the final explored ratio,
+    collisions, IoU, mIoU and scene IoU, and on how many episodes the agent's IoU is the higher.
+    Paired differences cancel what the episodes share (the scene's difficulty), so their spread is
+    the one to hold a difference against.
+
+    Raises:
+        ValueError: ``reference`` is not an agent of ``results``, or an agent lacks one of its episodes.
+    """
+    if reference not in results.agents:
+        raise ValueError(f"paired_against={reference!r} is not an agent of this evaluation: {results.agents}")
+    base = {(r.episode, r.scene, r.seed): r for r in results.by_agent(reference)}
+    rows = []
+    for agent in results.agents:
+        if agent == reference:
+            continue
+        pairs = [(r, base.get((r.episode, r.scene, r.seed))) for r in results.by_agent(agent)]
+        if any(b is None for _, b in pairs) or len(pairs) != len(base):
+            raise ValueError(
+                f"paired_against={reference!r}: {agent} and {reference} did not run the same episodes"
+            )
+        diff = {
+            "ratio": [r.ratio[-1] - b.ratio[-1] for r, b in pairs],
+            "collisions": [float(r.collisions - b.collisions) for r, b in pairs],
+            "IoU": [r.final_iou - b.final_iou for r, b in pairs],
+            "mIoU": [r.final_miou - b.final_miou for r, b in pairs],
+            "scene IoU": [r.final_scene_iou - b.final_scene_iou for r, b in pairs],
+        }
+        row = {"agent": agent, "episodes": str(len(pairs))}
+        row.update({f"Δ {key}": _mean_std(values) for key, values in diff.items()})
+        row["IoU higher in"] = f"{sum(d > 0 for d in diff['IoU'])} / {len(pairs)}"
+        rows.append(row)
+    return rows
+
+
 def _steps_per_s(r: EpisodeRecord) -> float:
     """Env steps per second of the episode (its wall time includes the reset and any video frames)."""
     return (len(r.ratio) - 1) / r.seconds if r.seconds > 0 else float("nan")
@@ -60,8 +97,11 @@ def _table(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
-def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation") -> str:
-    """The summary table, then one table of episodes per agent (mean ± std over episodes)."""
+def markdown_report(
+    results: EvalResults, title: str = "Scripted-walk evaluation", paired_against: str | None = None
+) -> str:
+    """The summary table, the paired differences against ``paired_against`` (if given), then one
+    table of episodes per agent (mean ± std over episodes)."""
     c = results.config
     out = [
         f"## {title}",
@@ -75,6 +115,16 @@ def markdown_report(results: EvalResults, title: str = "Scripted-walk evaluation
         "",
         _table(summary_rows(results)),
     ]
+    if paired_against is not None:
+        out += [
+            "",
+            f"### Against {paired_against}, episode by episode",
+            "",
+            "Mean ± std over episodes of each agent's final figure minus the reference's on the same "
+            "episode (scene, start, seed).",
+            "",
+            _table(paired_rows(results, paired_against)),
+        ]
     for agent in results.agents:
         rows = [
             {
@@ -145,12 +195,15 @@ def plot_curves(results: EvalResults, path: str | Path) -> Path:
     return path
 
 
-def write_outputs(results: EvalResults, output_dir: str | Path | None = None) -> dict[str, Path]:
-    """``report.md``, ``coverage.png`` and ``results.json`` in ``output_dir`` (default the config's)."""
+def write_outputs(
+    results: EvalResults, output_dir: str | Path | None = None, paired_against: str | None = None
+) -> dict[str, Path]:
+    """``report.md`` (with the paired table against ``paired_against``, if given), ``coverage.png``
+    and ``results.json`` in ``output_dir`` (default the config's)."""
     out = Path(output_dir or results.config.output_dir or "outputs/eval")
     out.mkdir(parents=True, exist_ok=True)
     paths = {"report": out / "report.md", "plot": out / "coverage.png", "json": out / "results.json"}
-    atomic_write_text(paths["report"], markdown_report(results))
+    atomic_write_text(paths["report"], markdown_report(results, paired_against=paired_against))
     plot_curves(results, paths["plot"])
     results.save_json(paths["json"])
     return paths

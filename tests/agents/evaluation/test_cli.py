@@ -39,6 +39,13 @@ def test_eval_config_and_agent_names_are_checked(tmp_path):
         PolicyEvalConfig(torch_threads=0)
 
 
+def test_a_paired_reference_that_is_not_an_agent_fails_before_any_episode(tmp_path, capsys):
+    argv = ["--agents", "random", "--episodes", "1", "--steps", "2", "--output-dir", str(tmp_path / "x")]
+    assert main([*argv, "--paired-against", "frontier"]) != 0
+    assert "--paired-against 'frontier' is not one of the agents ['random']" in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
 def test_torch_threads_hold_for_the_run_and_come_back(tmp_path, monkeypatch):
     import torch
 
@@ -86,6 +93,12 @@ def test_evaluations_of_other_agents_merge_into_one_report(tmp_path, capsys):
     assert data["agents"] == ["random", "forward_turn"] and len(data["records"]) == 2
     report = (out / "report.md").read_text()
     assert "| random |" in report and "| forward_turn |" in report and "steps/s" in report
+    assert "Against" not in report
+    merge = ["--merge", str(tmp_path / "random"), str(tmp_path / "forward_turn"), "--output-dir", str(out)]
+    assert main([*merge, "--paired-against", "random"]) == 0
+    assert "### Against random, episode by episode" in (out / "report.md").read_text()
+    assert main([*merge, "--paired-against", "frontier"]) != 0
+    assert "'frontier' is not an agent of this evaluation" in capsys.readouterr().err
     # the same agent twice: a one-line error, not a silent double
     assert (
         main(["--merge", str(tmp_path / "random"), str(tmp_path / "random"), "--output-dir", str(out)]) != 0
