@@ -19,21 +19,23 @@ from __future__ import annotations
 
 import argparse
 
+import numpy as np
 import torch
 from tqdm import tqdm
 
 from gpocc_env.core.classes import CLASS_NAMES, NUM_CLASSES
+from gpocc_env.metrics.occupancy import OccupancyMetrics
 from perception.checkpoints import load_checkpoint
 from perception.data import FrameDataset
 from perception.losses.focal import IGNORE_INDEX
 from perception.losses.pixel_semantics import block_classes
 
 
-def block_confusion(checkpoint: str, data: str, frame_stride: int) -> torch.Tensor:
-    """``[C, C]`` counts of (target class, predicted class) over the chosen frames' 4 x 4 blocks."""
+def block_confusion(checkpoint: str, data: str, frame_stride: int) -> OccupancyMetrics:
+    """The (target class, predicted class) counts over the chosen frames' 4 x 4 blocks."""
     model = load_checkpoint(checkpoint).model.eval()
     ds = FrameDataset(data)
-    conf = torch.zeros(NUM_CLASSES, NUM_CLASSES, dtype=torch.long)
+    metrics = OccupancyMetrics(NUM_CLASSES, ignore_index=IGNORE_INDEX)  # blocks that see no class
     with torch.inference_mode():
         for i in tqdm(range(0, len(ds), frame_stride), desc=checkpoint, leave=False):
             item = {k: v.unsqueeze(0) for k, v in ds[i].items() if k != "local_grid_to_world"}
@@ -42,18 +44,16 @@ def block_confusion(checkpoint: str, data: str, frame_stride: int) -> torch.Tens
             )  # [1, 1, h, w, K, C-1]
             pred = logits[0, 0].mean(dim=-2).argmax(dim=-1) + 1  # [h, w] class ids 1..C-1
             target = block_classes(item["labels"][0], NUM_CLASSES)[0]  # [h, w]
-            valid = target != IGNORE_INDEX
-            pair = target[valid] * NUM_CLASSES + pred[valid]
-            conf += torch.bincount(pair, minlength=NUM_CLASSES**2).view(NUM_CLASSES, NUM_CLASSES)
-    return conf
+            metrics.update(pred.numpy(), target.numpy())
+    return metrics
 
 
-def class_scores(conf: torch.Tensor) -> tuple[float, torch.Tensor, torch.Tensor]:
-    """Block accuracy, per-class IoU and recall (classes 1..C-1, in %) of a confusion matrix."""
-    tp = conf.diag().double()
-    iou = tp / (conf.sum(0) + conf.sum(1) - conf.diag()).double().clamp_min(1)
-    recall = tp / conf.sum(1).double().clamp_min(1)
-    return 100 * float(tp.sum() / conf.sum().clamp_min(1)), 100 * iou[1:], 100 * recall[1:]
+def class_scores(metrics: OccupancyMetrics) -> tuple[float, np.ndarray, np.ndarray]:
+    """Block accuracy, per-class IoU and recall (classes 1..C-1, in %; 0 for a class never seen)."""
+    tp, total = metrics.tp, metrics.confusion.sum()
+    recall = np.divide(tp, tp + metrics.fn, out=np.zeros(len(tp)), where=tp + metrics.fn > 0)
+    iou = np.nan_to_num(metrics.per_class_iou())
+    return 100 * float(tp.sum() / max(total, 1)), 100 * iou, 100 * recall[1:]
 
 
 def main() -> None:
@@ -67,12 +67,13 @@ def main() -> None:
         p.error(f"--frame-stride must be >= 1, got {args.frame_stride}")
     torch.set_num_threads(args.threads)
     for path in args.checkpoints:
-        conf = block_confusion(path, args.data, args.frame_stride)
-        accuracy, iou, recall = class_scores(conf)
+        metrics = block_confusion(path, args.data, args.frame_stride)
+        accuracy, iou, recall = class_scores(metrics)
+        blocks = metrics.confusion.sum(axis=1)[1:]
         rows = "; ".join(
             f"{name} {i:.1f} (recall {r:.1f}, {int(n)} blocks)"
             for name, i, r, n in zip(
-                CLASS_NAMES[1:], iou.tolist(), recall.tolist(), conf.sum(1)[1:].tolist(), strict=True
+                CLASS_NAMES[1:], iou.tolist(), recall.tolist(), blocks.tolist(), strict=True
             )
         )
         print(f"{path} on {args.data}: pixel mIoU {float(iou.mean()):.2f}, block accuracy {accuracy:.1f} %")
