@@ -19,7 +19,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
-from agents.evaluation.report import markdown_report, paired_rows, write_outputs
+from agents.evaluation.report import markdown_report, write_outputs
 from agents.evaluation.runner import (
     EvalResults,
     PolicyEvalConfig,
@@ -88,8 +88,6 @@ def publish_results(
     results: EvalResults, output_dir: str | None = None, paired_against: str | None = None
 ) -> None:
     """Write the table, plot, JSON and videos of ``results`` and print the table and the paths."""
-    if paired_against is not None:
-        paired_rows(results, paired_against)  # a wrong agent name fails before anything is written
     paths = write_outputs(results, output_dir, paired_against)
     print(markdown_report(results, paired_against=paired_against))
     print("wrote " + ", ".join(str(p) for p in paths.values()))

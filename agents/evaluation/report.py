@@ -200,10 +200,11 @@ def write_outputs(
 ) -> dict[str, Path]:
     """``report.md`` (with the paired table against ``paired_against``, if given), ``coverage.png``
     and ``results.json`` in ``output_dir`` (default the config's)."""
+    report = markdown_report(results, paired_against=paired_against)  # its errors come before any write
     out = Path(output_dir or results.config.output_dir or "outputs/eval")
     out.mkdir(parents=True, exist_ok=True)
     paths = {"report": out / "report.md", "plot": out / "coverage.png", "json": out / "results.json"}
-    atomic_write_text(paths["report"], markdown_report(results, paired_against=paired_against))
+    atomic_write_text(paths["report"], report)
     plot_curves(results, paths["plot"])
     results.save_json(paths["json"])
     return paths

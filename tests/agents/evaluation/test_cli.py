@@ -97,8 +97,9 @@ def test_evaluations_of_other_agents_merge_into_one_report(tmp_path, capsys):
     merge = ["--merge", str(tmp_path / "random"), str(tmp_path / "forward_turn"), "--output-dir", str(out)]
     assert main([*merge, "--paired-against", "random"]) == 0
     assert "### Against random, episode by episode" in (out / "report.md").read_text()
-    assert main([*merge, "--paired-against", "frontier"]) != 0
+    assert main([*merge[:-1], str(tmp_path / "unwritten"), "--paired-against", "frontier"]) != 0
     assert "'frontier' is not an agent of this evaluation" in capsys.readouterr().err
+    assert not (tmp_path / "unwritten").exists()  # refused before any file or folder is written
     # the same agent twice: a one-line error, not a silent double
     assert (
         main(["--merge", str(tmp_path / "random"), str(tmp_path / "random"), "--output-dir", str(out)]) != 0
