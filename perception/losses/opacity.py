@@ -13,6 +13,13 @@ gives every Gaussian a target from the ground truth it is trained on,
 over the Gaussians whose centre lies in a scored voxel of the frame's local grid (inside the grid,
 inside the camera frustum, label known). The voxel lookup takes no gradient: the centres are
 trained by the occupancy terms, the opacity by this one (and by its share of the class vote).
+
+:func:`opacity_sparsity` is the other way to make the pruning work, also our addition and off by
+default (``LossConfig.opacity_sparsity_weight`` = 0): the mean opacity, an L1 penalty as in the
+compaction of 3D Gaussian splats. With the opacity in the splat's geometry
+(``SplatConfig.opacity_geometry``, occupancy ``1 - prod(1 - a_i g_i)``) the occupancy terms hold up
+the opacity of the Gaussians a voxel needs, and the penalty pulls down the rest, of which K per ray
+leave many (paper sec:gs2occ: "low-contribution Gaussians"); without it nothing holds any opacity up.
 """
 
 from __future__ import annotations
@@ -55,6 +62,13 @@ def opacity_surface_loss(
     target, scored = surface_targets(means, labels, mask, grid)
     a = opacities[scored].clamp(_EPS, 1.0 - _EPS)
     return F.binary_cross_entropy(a, target[scored], reduction="sum"), int(scored.sum())
+
+
+def opacity_sparsity(opacities: list[Tensor]) -> Tensor:  # each [N_f] in (0, 1), one per frame
+    """The mean opacity over all the frames' Gaussians (the L1 penalty of the module docstring)."""
+    if not opacities:
+        raise ValueError("opacity_sparsity needs at least one frame's opacities")
+    return torch.cat([a.reshape(-1) for a in opacities]).mean()
 
 
 def opacity_surface_loss_reference(

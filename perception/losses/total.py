@@ -36,6 +36,11 @@ class LossConfig(StrictConfig):
         opacity_weight: Weight of the opacity target (``perception/losses/opacity.py``; our
             addition, 0 = the paper's objective), added by the training step, which has the
             Gaussians.
+        opacity_sparsity_weight: Weight of the mean opacity of the Gaussians
+            (:func:`perception.losses.opacity.opacity_sparsity`; our addition, 0 = the paper's
+            objective): pushes the opacity of the Gaussians the occupancy does not need towards 0, so
+            that the paper's pruning (tau = 0.01) removes them; needs the opacity in the splat's
+            geometry (``SplatConfig.opacity_geometry``).
         pixel_semantic_weight: Weight of the per-pixel class target of the Gaussians' semantics
             (``perception/losses/pixel_semantics.py``; our addition, 0 = the paper's objective), added
             by the training step, which has the Gaussians and the rendered class images.
@@ -52,6 +57,7 @@ class LossConfig(StrictConfig):
     sem_scal_weight: float = 1.0
     depth_weight: float = 1.0
     opacity_weight: float = 0.0
+    opacity_sparsity_weight: float = 0.0
     pixel_semantic_weight: float = 0.0
     focal_alpha: float = 0.25
     focal_gamma: float = 2.0

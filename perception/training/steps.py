@@ -1,8 +1,8 @@
 """What one optimiser step computes in each stage: the modules the training loop differentiates.
 
 - :class:`TrainingStep` (stages "monocular" and "temporal"): the model and the paper's objective
-  (:func:`perception.losses.total_loss`, paper eq. loss) plus the optional opacity and pixel-class
-  terms; a temporal item's history frames run without gradients, their features cached.
+  (:func:`perception.losses.total_loss`, paper eq. loss) plus the optional opacity (target, sparsity)
+  and pixel-class terms; a temporal item's history frames run without gradients, their features cached.
 - :class:`PriorStep` (stage "prior"): the geometry prior alone on the depth Huber loss (sec:loss).
 - :class:`SemanticStep` (stage "semantic"): the Gaussians' class logits alone on the per-pixel class
   target (:mod:`perception.losses.pixel_semantics`), without anchors or splatting. Our addition:
@@ -22,6 +22,7 @@ from perception.data import local_grids_of
 from perception.losses import (
     LossConfig,
     depth_huber_loss,
+    opacity_sparsity,
     opacity_surface_loss,
     pixel_semantic_loss,
     total_loss,
@@ -39,6 +40,13 @@ class TrainingStep(nn.Module):
 
     def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
         super().__init__()
+        if loss.opacity_sparsity_weight > 0 and not model.config.splat.opacity_geometry:
+            raise ValueError(
+                "LossConfig.opacity_sparsity_weight > 0 needs the opacity in the splat's geometry: without "
+                "it nothing holds any opacity up and the penalty drives them all to 0; set the model's "
+                'splat.opacity_geometry to true (--model-overrides \'{"splat": {"opacity_geometry": true}}\') '
+                "or opacity_sparsity_weight to 0"
+            )
         self.model = model
         self.loss_config = loss
 
@@ -76,6 +84,10 @@ class TrainingStep(nn.Module):
             opacity = self._opacity_term(out, batch, grids, first)
             loss = loss + self.loss_config.opacity_weight * opacity
             terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
+        if self.loss_config.opacity_sparsity_weight > 0:
+            sparsity = opacity_sparsity([g.opacities for row in out.gaussians_world for g in row])
+            loss = loss + self.loss_config.opacity_sparsity_weight * sparsity
+            terms = {**terms, "opacity_sparsity": sparsity.detach(), "total": loss.detach()}
         if self.loss_config.pixel_semantic_weight > 0:
             if "labels" not in batch:
                 raise ValueError(

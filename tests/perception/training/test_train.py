@@ -15,6 +15,7 @@ from perception.data import FrameDataset
 from perception.losses import LossConfig
 from perception.models import GPOccModel, preset
 from perception.priors.sensor_depth import downsample_depth_to_range
+from perception.splatting import SplatConfig
 from perception.training import OccupancyTrainConfig, Trainer, TrainStateError, train
 from perception.training.loop import _collate
 from perception.training.steps import PriorStep, SemanticStep, TrainingStep, mirror_frames
@@ -368,12 +369,14 @@ _OPACITY_ROW, _SEMANTIC_ROWS = [7], list(range(8, 19))  # the Gaussian head's ou
     ("weight", "term", "rows", "others"),
     [
         ("opacity_weight", "opacity", _OPACITY_ROW, _SEMANTIC_ROWS),
+        ("opacity_sparsity_weight", "opacity_sparsity", _OPACITY_ROW, _SEMANTIC_ROWS),
         ("pixel_semantic_weight", "pixel_semantics", _SEMANTIC_ROWS, _OPACITY_ROW),
     ],
 )
 def test_the_training_step_adds_an_extra_term_only_when_weighted(tiny_train_data, weight, term, rows, others):
     torch.manual_seed(0)
-    model = GPOccModel(preset("gpocc", **TINY_MODEL))
+    splat = SplatConfig(opacity_geometry=weight == "opacity_sparsity_weight")  # the sparsity needs it
+    model = GPOccModel(preset("gpocc", **TINY_MODEL, splat=splat))
     batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
     assert batch["labels"].shape == batch["depth"].shape  # [B, T, H, W] rendered class ids
     plain_loss, plain = TrainingStep(model, LossConfig())(batch, temporal=False)
@@ -387,6 +390,13 @@ def test_the_training_step_adds_an_extra_term_only_when_weighted(tiny_train_data
     grad = model.gaussian_head.mlp.out.weight.grad
     assert float(grad[rows].abs().sum()) > 0  # the term trains its own logits ...
     assert float(grad[others].abs().max()) < 1e-6  # ... and not the others
+    if term == "opacity_sparsity":  # the mean opacity of the frame's Gaussians
+        with torch.no_grad():
+            out = model(*(batch[k] for k in ("images", "intrinsics", "cam_to_world", "depth")))
+        opacities = torch.cat([g.opacities for row in out.gaussians_world for g in row])
+        torch.testing.assert_close(terms[term], opacities.mean().detach(), atol=1e-6, rtol=1e-6)
+        with pytest.raises(ValueError, match="opacity_geometry"):  # without it nothing holds them up
+            TrainingStep(GPOccModel(preset("gpocc", **TINY_MODEL)), LossConfig(opacity_sparsity_weight=1.0))
     if term == "pixel_semantics":  # a data set without class images is a clear error
         config = dataclasses.replace(LossConfig(), pixel_semantic_weight=1.0)
         with pytest.raises(ValueError, match="rendered class images"):
