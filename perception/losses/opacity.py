@@ -20,9 +20,21 @@ compaction of 3D Gaussian splats. With the opacity in the splat's geometry
 (``SplatConfig.opacity_geometry``, occupancy ``1 - prod(1 - a_i g_i)``) the occupancy terms hold up
 the opacity of the Gaussians a voxel needs, and the penalty pulls down the rest, of which K per ray
 leave many (paper sec:gs2occ: "low-contribution Gaussians"); without it nothing holds any opacity up.
+Two forms (``LossConfig.opacity_sparsity``):
+
+- ``"l1"``: ``mean_i a_i``. Through the sigmoid its pull on the logit is ``a (1 - a)``, which fades
+  as ``a`` nears 0: opacities sink together and few cross the pruning threshold.
+- ``"log"``: ``mean_i log(1 + a_i / tau) / log(1 + 1 / tau)`` with the pruning's ``tau`` = 0.01, the
+  reweighted L1 (a smooth count of the Gaussians above ``tau``; 1 at ``a = 1`` like the L1). Its
+  pull on the logit, ``a (1 - a) / ((a + tau) log(1 + 1 / tau))``, stays ~``1 / log(1 + 1 / tau)``
+  down to ``a ~ tau`` and fades at ``a ~ 1``: it sends the weak Gaussians below ``tau`` and leaves
+  the opaque ones, which is what the pruning needs.
 """
 
 from __future__ import annotations
+
+import math
+from typing import Literal
 
 import numpy as np
 import torch
@@ -33,6 +45,8 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.losses.focal import IGNORE_INDEX
 
 _EPS: float = 1e-6
+SparsityForm = Literal["l1", "log"]
+SPARSITY_TAU: float = 0.01  # the paper's pruning threshold (sec:gs2occ)
 
 
 def surface_targets(
@@ -64,11 +78,29 @@ def opacity_surface_loss(
     return F.binary_cross_entropy(a, target[scored], reduction="sum"), int(scored.sum())
 
 
-def opacity_sparsity(opacities: list[Tensor]) -> Tensor:  # each [N_f] in (0, 1), one per frame
-    """The mean opacity over all the frames' Gaussians (the L1 penalty of the module docstring)."""
+def opacity_sparsity(
+    opacities: list[Tensor],  # each [N_f] in (0, 1), one per frame
+    form: SparsityForm = "l1",
+) -> Tensor:  # -> scalar in [0, 1]
+    """The sparsity penalty of the module docstring, averaged over all the frames' Gaussians."""
     if not opacities:
         raise ValueError("opacity_sparsity needs at least one frame's opacities")
-    return torch.cat([a.reshape(-1) for a in opacities]).mean()
+    a = torch.cat([x.reshape(-1) for x in opacities])
+    if form == "l1":
+        return a.mean()
+    if form == "log":
+        return torch.log1p(a / SPARSITY_TAU).mean() / math.log1p(1.0 / SPARSITY_TAU)
+    raise ValueError(f"opacity_sparsity: form must be 'l1' or 'log', got {form!r}")
+
+
+def opacity_sparsity_reference(opacities: list[Tensor], form: SparsityForm = "l1") -> Tensor:
+    """Per-Gaussian loop version of :func:`opacity_sparsity` (for tests)."""
+    total, count = opacities[0].sum() * 0.0, 0
+    for frame in opacities:
+        for a in frame.reshape(-1):
+            total = total + (a if form == "l1" else torch.log(1.0 + a / 0.01) / math.log(101.0))
+            count += 1
+    return total / count
 
 
 def opacity_surface_loss_reference(

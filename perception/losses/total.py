@@ -8,6 +8,7 @@ Each term has a configurable weight (all 1 in the paper).
 from __future__ import annotations
 
 import dataclasses
+import typing
 from dataclasses import dataclass
 
 import torch
@@ -17,6 +18,7 @@ from gpocc_env.core.config import StrictConfig
 from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, focal_loss
 from perception.losses.lovasz import lovasz_softmax
+from perception.losses.opacity import SparsityForm
 from perception.losses.scal import geo_scal_loss, sem_scal_loss
 
 NUM_CLASSES: int = 12
@@ -41,6 +43,8 @@ class LossConfig(StrictConfig):
             objective): pushes the opacity of the Gaussians the occupancy does not need towards 0, so
             that the paper's pruning (tau = 0.01) removes them; needs the opacity in the splat's
             geometry (``SplatConfig.opacity_geometry``).
+        opacity_sparsity: Its form, ``"l1"`` (the mean opacity) or ``"log"`` (the reweighted L1 that
+            sends the weak Gaussians below the pruning's tau and spares the opaque ones).
         pixel_semantic_weight: Weight of the per-pixel class target of the Gaussians' semantics
             (``perception/losses/pixel_semantics.py``; our addition, 0 = the paper's objective), added
             by the training step, which has the Gaussians and the rendered class images.
@@ -58,6 +62,7 @@ class LossConfig(StrictConfig):
     depth_weight: float = 1.0
     opacity_weight: float = 0.0
     opacity_sparsity_weight: float = 0.0
+    opacity_sparsity: SparsityForm = "l1"
     pixel_semantic_weight: float = 0.0
     focal_alpha: float = 0.25
     focal_gamma: float = 2.0
@@ -68,6 +73,11 @@ class LossConfig(StrictConfig):
         for f in dataclasses.fields(self):
             if f.name.endswith("_weight") and not float(getattr(self, f.name)) >= 0:
                 raise ValueError(f"LossConfig.{f.name} must be >= 0, got {getattr(self, f.name)}")
+        if self.opacity_sparsity not in typing.get_args(SparsityForm):
+            raise ValueError(
+                f"LossConfig.opacity_sparsity must be one of {typing.get_args(SparsityForm)}, "
+                f"got {self.opacity_sparsity!r}"
+            )
         if not 0 < self.focal_alpha <= 1:
             raise ValueError(f"LossConfig.focal_alpha must be in (0, 1], got {self.focal_alpha}")
         if self.focal_gamma < 0:

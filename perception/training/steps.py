@@ -85,7 +85,9 @@ class TrainingStep(nn.Module):
             loss = loss + self.loss_config.opacity_weight * opacity
             terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
         if self.loss_config.opacity_sparsity_weight > 0:
-            sparsity = opacity_sparsity([g.opacities for row in out.gaussians_world for g in row])
+            sparsity = opacity_sparsity(
+                [g.opacities for row in out.gaussians_world for g in row], self.loss_config.opacity_sparsity
+            )
             loss = loss + self.loss_config.opacity_sparsity_weight * sparsity
             terms = {**terms, "opacity_sparsity": sparsity.detach(), "total": loss.detach()}
         if self.loss_config.pixel_semantic_weight > 0:

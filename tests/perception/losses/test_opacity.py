@@ -1,12 +1,20 @@
-"""The opacity target (perception/losses/opacity.py) against its per-Gaussian reference."""
+"""The opacity target and the sparsity penalty (perception/losses/opacity.py) against their per-Gaussian references."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import torch
 
 from gpocc_env.core.grid import VoxelGridSpec
-from perception.losses.opacity import opacity_surface_loss, opacity_surface_loss_reference, surface_targets
+from perception.losses import LossConfig
+from perception.losses.opacity import (
+    opacity_sparsity,
+    opacity_sparsity_reference,
+    opacity_surface_loss,
+    opacity_surface_loss_reference,
+    surface_targets,
+)
 
 
 def _grid() -> VoxelGridSpec:
@@ -57,3 +65,30 @@ def test_targets_say_occupied_or_empty_and_skip_what_is_not_scored():
         means[:2], torch.tensor([0.9, 0.1]), labels, torch.ones(2, 1, 1).bool(), grid
     )
     assert float(bad) > 5 * float(good)
+
+
+@pytest.mark.parametrize("form", ["l1", "log"])
+def test_the_sparsity_equals_its_per_gaussian_reference_forward_and_backward(form):
+    gen = torch.Generator().manual_seed(7)
+    frames = [torch.rand(n, generator=gen, dtype=torch.float64).requires_grad_(True) for n in (30, 1, 12)]
+    fast, slow = opacity_sparsity(frames, form), opacity_sparsity_reference(frames, form)
+    torch.testing.assert_close(fast, slow, atol=1e-12, rtol=1e-10)
+    for g_fast, g_slow in zip(
+        torch.autograd.grad(fast, frames), torch.autograd.grad(slow, frames), strict=True
+    ):
+        torch.testing.assert_close(g_fast, g_slow, atol=1e-12, rtol=1e-10)
+
+
+def test_the_log_sparsity_pulls_weak_gaussians_harder_than_opaque_ones():
+    logits = torch.tensor([-3.0, 0.0, 3.0], dtype=torch.float64, requires_grad=True)  # a = 0.05, 0.5, 0.95
+    for form in ("l1", "log"):
+        assert float(opacity_sparsity([torch.ones(4)], form)) == pytest.approx(1.0)  # both: 1 at a = 1
+        assert float(opacity_sparsity([torch.zeros(4)], form)) == pytest.approx(0.0)
+    (l1,) = torch.autograd.grad(opacity_sparsity([torch.sigmoid(logits)], "l1"), logits)
+    (log,) = torch.autograd.grad(opacity_sparsity([torch.sigmoid(logits)], "log"), logits)
+    assert log[0] > log[1] > log[2] > 0  # the weak one is pulled hardest, the opaque one least
+    assert log[0] > 3 * l1[0] and log[2] < l1[2] / 3  # where the L1 is weakest and strongest
+    with pytest.raises(ValueError, match="opacity_sparsity must be one of"):
+        LossConfig(opacity_sparsity="l0")
+    with pytest.raises(ValueError, match="at least one frame"):
+        opacity_sparsity([])
