@@ -19,7 +19,7 @@ import dataclasses
 import logging
 from pathlib import Path
 
-from agents.evaluation.report import markdown_report, write_outputs
+from agents.evaluation.report import write_outputs
 from agents.evaluation.runner import (
     EvalResults,
     PolicyEvalConfig,
@@ -89,7 +89,7 @@ def publish_results(
 ) -> None:
     """Write the table, plot, JSON and videos of ``results`` and print the table and the paths."""
     paths = write_outputs(results, output_dir, paired_against)
-    print(markdown_report(results, paired_against=paired_against))
+    print(paths["report"].read_text(encoding="utf-8"))  # the table as written, not built a second time
     print("wrote " + ", ".join(str(p) for p in paths.values()))
 
 
