@@ -34,6 +34,7 @@ Two forms (``LossConfig.opacity_sparsity``):
 from __future__ import annotations
 
 import math
+import typing
 from typing import Literal
 
 import numpy as np
@@ -46,6 +47,7 @@ from perception.losses.focal import IGNORE_INDEX
 
 _EPS: float = 1e-6
 SparsityForm = Literal["l1", "log"]
+SPARSITY_FORMS: tuple[str, ...] = typing.get_args(SparsityForm)
 SPARSITY_TAU: float = 0.01  # the paper's pruning threshold (sec:gs2occ)
 
 
@@ -90,7 +92,7 @@ def opacity_sparsity(
         return a.mean()
     if form == "log":
         return torch.log1p(a / SPARSITY_TAU).mean() / math.log1p(1.0 / SPARSITY_TAU)
-    raise ValueError(f"opacity_sparsity: form must be 'l1' or 'log', got {form!r}")
+    raise ValueError(f"opacity_sparsity: form must be one of {SPARSITY_FORMS}, got {form!r}")
 
 
 def opacity_sparsity_reference(opacities: list[Tensor], form: SparsityForm = "l1") -> Tensor:
@@ -98,7 +100,9 @@ def opacity_sparsity_reference(opacities: list[Tensor], form: SparsityForm = "l1
     total, count = opacities[0].sum() * 0.0, 0
     for frame in opacities:
         for a in frame.reshape(-1):
-            total = total + (a if form == "l1" else torch.log(1.0 + a / 0.01) / math.log(101.0))
+            total = total + (
+                a if form == "l1" else torch.log(1.0 + a / SPARSITY_TAU) / math.log(1.0 + 1.0 / SPARSITY_TAU)
+            )
             count += 1
     return total / count
 

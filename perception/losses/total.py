@@ -8,7 +8,6 @@ Each term has a configurable weight (all 1 in the paper).
 from __future__ import annotations
 
 import dataclasses
-import typing
 from dataclasses import dataclass
 
 import torch
@@ -18,7 +17,7 @@ from gpocc_env.core.config import StrictConfig
 from perception.losses.depth import depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, focal_loss
 from perception.losses.lovasz import lovasz_softmax
-from perception.losses.opacity import SparsityForm
+from perception.losses.opacity import SPARSITY_FORMS, SparsityForm
 from perception.losses.scal import geo_scal_loss, sem_scal_loss
 
 NUM_CLASSES: int = 12
@@ -73,10 +72,9 @@ class LossConfig(StrictConfig):
         for f in dataclasses.fields(self):
             if f.name.endswith("_weight") and not float(getattr(self, f.name)) >= 0:
                 raise ValueError(f"LossConfig.{f.name} must be >= 0, got {getattr(self, f.name)}")
-        if self.opacity_sparsity not in typing.get_args(SparsityForm):
+        if self.opacity_sparsity not in SPARSITY_FORMS:
             raise ValueError(
-                f"LossConfig.opacity_sparsity must be one of {typing.get_args(SparsityForm)}, "
-                f"got {self.opacity_sparsity!r}"
+                f"LossConfig.opacity_sparsity must be one of {SPARSITY_FORMS}, got {self.opacity_sparsity!r}"
             )
         if not 0 < self.focal_alpha <= 1:
             raise ValueError(f"LossConfig.focal_alpha must be in (0, 1], got {self.focal_alpha}")
