@@ -10,6 +10,7 @@ the several seconds a fresh procedural scene costs (generation, voxelisation, na
 from __future__ import annotations
 
 import math
+import typing
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -24,13 +25,13 @@ from gpocc_env.mappers.registry import mapper_names
 from gpocc_env.scenes.cache import SceneCache
 from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
-RewardPreset = Literal["coverage", "occupancy", "both"]
+RewardPreset = Literal["coverage", "occupancy", "both", "embodied"]
 #: How a vector env runs its workers: ``subproc`` (SB3's ``SubprocVecEnv``, lockstep), ``dummy`` (in
 #: process) or ``free_running`` (worker processes that also hold a copy of the policy and collect
 #: a rollout on their own: agents/sb3/free_running.py).
 VecEnvKind = Literal["subproc", "dummy", "free_running"]
 VEC_ENV_KINDS: tuple[str, ...] = ("subproc", "dummy", "free_running")
-REWARD_PRESETS: tuple[str, ...] = ("coverage", "occupancy", "both")
+REWARD_PRESETS: tuple[str, ...] = typing.get_args(RewardPreset)
 MapperChoice = str  # a name of gpocc_env.mappers.mapper_names() (the mapper registry)
 Split = Literal["train", "val", "test"]
 DEFAULT_GPOCC_CHECKPOINT = DEFAULT_CHECKPOINT
@@ -54,9 +55,13 @@ class EnvSpec(StrictConfig):
             fixed-length episodes run in lockstep, integrate on the same steps
             (``GPOccMapperConfig.keyframe_every``).
         reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU against
-            the ground truth: a privileged, training-time signal) or ``"both"``.
+            the ground truth: a privileged, training-time signal), ``"both"``, or ``"embodied"``
+            (coverage + the gain of the mapper's IoU on the voxels observed so far, the figure the
+            agents' evaluation reports; privileged too; meant for a learned mapper).
         coverage_weight: Reward per m^2 of newly explored floor (ANS uses 0.02; 1.0 keeps PPO's returns O(10)).
         occupancy_weight: Reward per unit gain of the scene-level IoU (IoU is 0..1 over the whole scene).
+        embodied_weight: Reward per unit gain of the IoU on the observed voxels (``reward="embodied"``;
+            the IoU falls by ~0.15 over a 500-step walk, so 100 makes it O(10) like the coverage).
         collision_penalty: Subtracted on a step whose forward motion was blocked.
         max_episode_steps: Episode length (Habitat exploration: 500).
         info_metrics: Put the mapper's ``iou`` / ``miou`` in every step's info (costs a metric pass per step).
@@ -72,6 +77,7 @@ class EnvSpec(StrictConfig):
     reward: RewardPreset = "coverage"
     coverage_weight: float = 1.0
     occupancy_weight: float = 20.0
+    embodied_weight: float = 100.0
     collision_penalty: float = 0.0
     max_episode_steps: int = 500
     info_metrics: bool = False
@@ -98,7 +104,7 @@ class EnvSpec(StrictConfig):
             raise ValueError(
                 f"EnvSpec.max_episode_steps must be a positive int, got {self.max_episode_steps!r}"
             )
-        for name in ("coverage_weight", "occupancy_weight", "collision_penalty"):
+        for name in ("coverage_weight", "occupancy_weight", "embodied_weight", "collision_penalty"):
             v = getattr(self, name)
             if not (is_number(v) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"EnvSpec.{name} must be a finite number >= 0, got {v!r}")
@@ -106,8 +112,9 @@ class EnvSpec(StrictConfig):
     def make_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``gymnasium.make(self.env_id, **kwargs)``."""
         reward = {
-            "coverage": self.coverage_weight if self.reward in ("coverage", "both") else 0.0,
+            "coverage": self.coverage_weight if self.reward in ("coverage", "both", "embodied") else 0.0,
             "occupancy": self.occupancy_weight if self.reward in ("occupancy", "both") else 0.0,
+            "embodied": self.embodied_weight if self.reward == "embodied" else 0.0,
             "collision": self.collision_penalty,
         }
         kwargs: dict[str, Any] = {

@@ -97,13 +97,16 @@ class ObservationConfig(StrictConfig):
 class RewardConfig(StrictConfig):
     """Reward terms and their weights; a term with weight 0 is off and not computed.
 
-    ``reward = coverage * d(explored) + occupancy * d(IoU) - collision * [collided] - step``; each
-    weighted term is reported in ``info["reward_terms"]``.
+    ``reward = coverage * d(explored) + occupancy * d(IoU) + embodied * d(observed IoU)
+    - collision * [collided] - step``; each weighted term is reported in ``info["reward_terms"]``
+    (the terms: :mod:`gpocc_env.envs.rewards`).
 
     Attributes:
         coverage: Weight of the coverage increase (Active Neural SLAM: 0.02 per m^2 of explored floor).
         coverage_kind: ``"area"`` (explored floor, m^2) or ``"volume"`` (observed volume, m^3).
         occupancy: Weight of the increase of the mapper's scene-level IoU (whole ground-truth scene grid).
+        embodied: Weight of the increase of the mapper's IoU on the voxels observed so far (the
+            embodied protocol's IoU; privileged, meaningful with a learned mapper).
         collision: Penalty of a step whose motion was blocked.
         step: Penalty of every step.
     """
@@ -111,6 +114,7 @@ class RewardConfig(StrictConfig):
     coverage: float = 0.02
     coverage_kind: CoverageKind = "area"
     occupancy: float = 0.0
+    embodied: float = 0.0
     collision: float = 0.0
     step: float = 0.0
 
@@ -119,7 +123,7 @@ class RewardConfig(StrictConfig):
             raise ValueError(
                 f"RewardConfig.coverage_kind must be 'area' or 'volume', got {self.coverage_kind!r}"
             )
-        for name in ("coverage", "occupancy", "collision", "step"):
+        for name in ("coverage", "occupancy", "embodied", "collision", "step"):
             v = getattr(self, name)
             if not (is_number(v) and math.isfinite(v)):
                 raise ValueError(f"RewardConfig.{name} must be a finite number, got {v!r}")
@@ -230,9 +234,11 @@ class ExploreConfig(StrictConfig):
                 raise ValueError(
                     f"ExploreConfig: observation key(s) {needs} need a mapper, but mapper=None; set mapper='oracle'"
                 )
-        if self.mapper is None and (self.reward.occupancy != 0.0 or self.info_metrics):
+        if self.mapper is None and (
+            self.reward.occupancy != 0.0 or self.reward.embodied != 0.0 or self.info_metrics
+        ):
             raise ValueError(
-                "ExploreConfig: the occupancy reward and info_metrics need a mapper, but mapper=None"
+                "ExploreConfig: the occupancy and embodied rewards and info_metrics need a mapper, but mapper=None"
             )
 
     def resolved_keys(self) -> tuple[str, ...]:

@@ -167,7 +167,7 @@ class ExploreEnv(gym.Env):
         cfg = self.config
         self.mapper: MapperBase | None = make_mapper(cfg.mapper, **dict(cfg.mapper_kwargs or {}))
         self.task = make_task(cfg.task, cfg, cfg.task_kwargs)
-        if self.task.needs_scene_iou and self.mapper is None:
+        if (self.task.needs_scene_iou or self.task.needs_embodied_iou) and self.mapper is None:
             raise ValueError(
                 f"ExploreEnv: task {type(self.task).__name__} scores the mapper, but mapper=None"
             )
@@ -240,8 +240,8 @@ class ExploreEnv(gym.Env):
         ep.frames = self._capture(ep)
         self._perceive(ep)
         stats = world.coverage.stats(world.trace)
-        iou = self._scene_iou(world) if self.task.needs_scene_iou else None
-        self.task.reset(StepOutcome(stats, iou))
+        iou, embodied = self._task_scores(world)
+        self.task.reset(StepOutcome(stats, iou, embodied_iou=embodied))
         return self._observation(ep, stats), self._info(ep, stats, {}, collided=False)
 
     def step(self, action: Any) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
@@ -261,8 +261,9 @@ class ExploreEnv(gym.Env):
             self._perceive(ep)
         ep.steps += 1
         stats = world.coverage.stats(world.trace)
-        iou = self._scene_iou(world) if self.task.needs_scene_iou else None
-        terms, terminated = self.task.step(StepOutcome(stats, iou, collided, command.stop, ep.steps))
+        iou, embodied = self._task_scores(world)
+        outcome = StepOutcome(stats, iou, collided, command.stop, ep.steps, embodied_iou=embodied)
+        terms, terminated = self.task.step(outcome)
         reward = float(sum(terms.values()))
         return self._observation(ep, stats), reward, terminated, False, self._info(ep, stats, terms, collided)
 
@@ -375,6 +376,18 @@ class ExploreEnv(gym.Env):
         if self.mapper is None:
             raise RuntimeError(f"ExploreEnv.{what}: needs a mapper (mapper=None)")
         return self.mapper
+
+    def _task_scores(self, world: SceneState) -> tuple[float | None, float | None]:
+        """The scene IoU and the IoU on the observed voxels, each only when the task needs it."""
+        need_scene, need_embodied = self.task.needs_scene_iou, self.task.needs_embodied_iou
+        if not (need_scene or need_embodied):
+            return None, None
+        pred = self._require_mapper("task scores").labels()  # read once for both
+        embodied = None
+        if need_embodied:
+            world.scored_observed.update(pred, world.trace.observed())
+            embodied = world.scored_observed.binary_iou()
+        return (self._scene_iou(world, pred) if need_scene else None), embodied
 
     def _scene_iou(self, world: SceneState, pred: np.ndarray | None = None) -> float:
         """The mapper's binary IoU on the whole scene grid (``pred``: its labels, when already read)."""

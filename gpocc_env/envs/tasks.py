@@ -7,7 +7,7 @@ task is a subclass of :class:`Task` with ``reset`` and ``step`` (and ``from_conf
 the env's config), named in :data:`TASKS` for ``gym.make("GPOcc/Explore-v0", task="...")``:
 
 - ``"explore"`` (:class:`ExploreTask`, the default): the weighted terms of ``RewardConfig``
-  (coverage, occupancy, collision, step; :mod:`gpocc_env.envs.rewards`); ends on ``stop`` or at
+  (coverage, occupancy, embodied, collision, step; :mod:`gpocc_env.envs.rewards`); ends on ``stop`` or at
   ``coverage_target``.
 - ``"coverage_target"`` (:class:`CoverageTargetTask`, ``GPOcc/ExploreCoverageTarget-v0``): a sparse
   success reward once the explored floor ratio reaches a target, a small per-step cost.
@@ -33,6 +33,8 @@ class StepOutcome:
         coverage: Explored floor and observed volume so far.
         scene_iou: The mapper's binary IoU on the whole scene grid, when the task asked for it
             (:attr:`Task.needs_scene_iou`), else None.
+        embodied_iou: The mapper's binary IoU on the voxels observed so far, when the task asked
+            for it (:attr:`Task.needs_embodied_iou`), else None.
         collided: The motion was blocked this step.
         stopped: The agent took the ``stop`` action.
         steps: Steps taken this episode (0 at reset).
@@ -43,6 +45,7 @@ class StepOutcome:
     collided: bool = False
     stopped: bool = False
     steps: int = 0
+    embodied_iou: float | None = None
 
 
 class Task(ABC):
@@ -50,6 +53,8 @@ class Task(ABC):
 
     needs_scene_iou: bool = False
     """Whether :class:`StepOutcome` must carry the scene IoU (it costs a scoring pass per step)."""
+    needs_embodied_iou: bool = False
+    """Whether :class:`StepOutcome` must carry the IoU on the observed voxels (a scoring pass too)."""
 
     @classmethod
     def from_config(cls, config: ExploreConfig, **kwargs: Any) -> Task:
@@ -78,6 +83,7 @@ class ExploreTask(Task):
         self.coverage_target = coverage_target
         self._calc = RewardCalculator(reward)
         self.needs_scene_iou = self._calc.needs_iou
+        self.needs_embodied_iou = self._calc.needs_embodied_iou
 
     @classmethod
     def from_config(cls, config: ExploreConfig, **kwargs: Any) -> ExploreTask:
@@ -91,10 +97,12 @@ class ExploreTask(Task):
         return stats.explored_m2 if self.reward.coverage_kind == "area" else stats.observed_m3
 
     def reset(self, start: StepOutcome) -> None:
-        self._calc.reset(self._coverage(start.coverage), start.scene_iou or 0.0)
+        self._calc.reset(self._coverage(start.coverage), start.scene_iou or 0.0, start.embodied_iou or 0.0)
 
     def step(self, outcome: StepOutcome) -> tuple[dict[str, float], bool]:
-        terms = self._calc.step(self._coverage(outcome.coverage), outcome.scene_iou, outcome.collided)
+        terms = self._calc.step(
+            self._coverage(outcome.coverage), outcome.scene_iou, outcome.collided, outcome.embodied_iou
+        )
         target = self.coverage_target
         reached = target is not None and outcome.coverage.explored_ratio >= target
         return terms, bool(outcome.stopped or reached)

@@ -29,6 +29,13 @@ Two forms (``LossConfig.opacity_sparsity``):
   pull on the logit, ``a (1 - a) / ((a + tau) log(1 + 1 / tau))``, stays ~``1 / log(1 + 1 / tau)``
   down to ``a ~ tau`` and fades at ``a ~ 1``: it sends the weak Gaussians below ``tau`` and leaves
   the opaque ones, which is what the pruning needs.
+- ``"log_occluded"``: the log form on the Gaussians *behind* an opaque one only. The K anchors of a
+  ray run from the visible surface backwards (sec:ray), so a ray's Gaussians are ordered front to
+  back; Gaussian k's penalty is weighted by ``1 - prod_{j<k} (1 - a_j)`` (no gradient), the share
+  of the ray its front neighbours already block. The first Gaussian of a ray, which makes the
+  visible surface, is not pulled at all, the ones behind an opaque front are pulled as by ``"log"``:
+  the paper's "low-contribution Gaussians" (sec:gs2occ) are those a surface already hides. The
+  mean is over all Gaussians, so the weights compare with the other forms.
 """
 
 from __future__ import annotations
@@ -46,7 +53,7 @@ from gpocc_env.core.grid import VoxelGridSpec
 from perception.losses.focal import IGNORE_INDEX
 
 _EPS: float = 1e-6
-SparsityForm = Literal["l1", "log"]
+SparsityForm = Literal["l1", "log", "log_occluded"]
 SPARSITY_FORMS: tuple[str, ...] = typing.get_args(SparsityForm)
 SPARSITY_TAU: float = 0.01  # the paper's pruning threshold (sec:gs2occ)
 
@@ -80,29 +87,58 @@ def opacity_surface_loss(
     return F.binary_cross_entropy(a, target[scored], reduction="sum"), int(scored.sum())
 
 
+def occlusion_weights(
+    opacities: Tensor,  # [R, K] in (0, 1), each ray's Gaussians front to back
+) -> Tensor:  # -> [R, K] in [0, 1), no gradient
+    """``1 - prod_{j<k} (1 - a_j)``: how much of each Gaussian's ray its front neighbours block."""
+    a = opacities.detach()
+    clear = torch.cumprod(1.0 - a, dim=1)  # [R, K] transmittance behind Gaussian k
+    return 1.0 - torch.cat([torch.ones_like(clear[:, :1]), clear[:, :-1]], dim=1)
+
+
 def opacity_sparsity(
-    opacities: list[Tensor],  # each [N_f] in (0, 1), one per frame
+    opacities: list[Tensor],  # each [N_f] in (0, 1), one per frame; N_f = rays * K, K contiguous per ray
     form: SparsityForm = "l1",
+    anchors_per_ray: int = 1,  # K, only read by "log_occluded"
 ) -> Tensor:  # -> scalar in [0, 1]
     """The sparsity penalty of the module docstring, averaged over all the frames' Gaussians."""
     if not opacities:
         raise ValueError("opacity_sparsity needs at least one frame's opacities")
+    if form not in SPARSITY_FORMS:
+        raise ValueError(f"opacity_sparsity: form must be one of {SPARSITY_FORMS}, got {form!r}")
     a = torch.cat([x.reshape(-1) for x in opacities])
     if form == "l1":
         return a.mean()
+    per = torch.log1p(a / SPARSITY_TAU) / math.log1p(1.0 / SPARSITY_TAU)
     if form == "log":
-        return torch.log1p(a / SPARSITY_TAU).mean() / math.log1p(1.0 / SPARSITY_TAU)
-    raise ValueError(f"opacity_sparsity: form must be one of {SPARSITY_FORMS}, got {form!r}")
+        return per.mean()
+    k = int(anchors_per_ray)
+    if k < 2 or any(x.numel() % k for x in opacities):
+        raise ValueError(
+            f"opacity_sparsity: form 'log_occluded' needs K >= 2 anchors per ray and whole rays in every "
+            f"frame (unpruned Gaussians), got K = {k} and frames of {[x.numel() for x in opacities]}"
+        )
+    weights = torch.cat([occlusion_weights(x.reshape(-1, k)).reshape(-1) for x in opacities])
+    return (weights * per).mean()
 
 
-def opacity_sparsity_reference(opacities: list[Tensor], form: SparsityForm = "l1") -> Tensor:
+def opacity_sparsity_reference(
+    opacities: list[Tensor], form: SparsityForm = "l1", anchors_per_ray: int = 1
+) -> Tensor:
     """Per-Gaussian loop version of :func:`opacity_sparsity` (for tests)."""
     total, count = opacities[0].sum() * 0.0, 0
     for frame in opacities:
-        for a in frame.reshape(-1):
-            total = total + (
+        flat = frame.reshape(-1)
+        for i, a in enumerate(flat):
+            term = (
                 a if form == "l1" else torch.log(1.0 + a / SPARSITY_TAU) / math.log(1.0 + 1.0 / SPARSITY_TAU)
             )
+            if form == "log_occluded":
+                clear = 1.0  # the transmittance of the Gaussians in front of this one on its ray
+                for j in range(i - i % anchors_per_ray, i):
+                    clear *= 1.0 - float(flat[j].detach())
+                term = (1.0 - clear) * term
+            total = total + term
             count += 1
     return total / count
 

@@ -42,8 +42,9 @@ class LossConfig(StrictConfig):
             objective): pushes the opacity of the Gaussians the occupancy does not need towards 0, so
             that the paper's pruning (tau = 0.01) removes them; needs the opacity in the splat's
             geometry (``SplatConfig.opacity_geometry``).
-        opacity_sparsity: Its form, ``"l1"`` (the mean opacity) or ``"log"`` (the reweighted L1 that
-            sends the weak Gaussians below the pruning's tau and spares the opaque ones).
+        opacity_sparsity: Its form, ``"l1"`` (the mean opacity), ``"log"`` (the reweighted L1 that
+            sends the weak Gaussians below the pruning's tau and spares the opaque ones) or
+            ``"log_occluded"`` (the log form on the Gaussians behind an opaque one on their ray only).
         pixel_semantic_weight: Weight of the per-pixel class target of the Gaussians' semantics
             (``perception/losses/pixel_semantics.py``; our addition, 0 = the paper's objective), added
             by the training step, which has the Gaussians and the rendered class images.

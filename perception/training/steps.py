@@ -47,6 +47,16 @@ class TrainingStep(nn.Module):
                 'splat.opacity_geometry to true (--model-overrides \'{"splat": {"opacity_geometry": true}}\') '
                 "or opacity_sparsity_weight to 0"
             )
+        if (
+            loss.opacity_sparsity_weight > 0
+            and loss.opacity_sparsity == "log_occluded"
+            and model.config.num_anchors < 2
+        ):
+            raise ValueError(
+                "LossConfig.opacity_sparsity='log_occluded' pulls the Gaussians behind the first one of "
+                f"each ray, and this model has num_anchors={model.config.num_anchors} (nothing behind): "
+                "use the 'log' form, or a model with num_anchors >= 2"
+            )
         self.model = model
         self.loss_config = loss
 
@@ -86,7 +96,9 @@ class TrainingStep(nn.Module):
             terms = {**terms, "opacity": opacity.detach(), "total": loss.detach()}
         if self.loss_config.opacity_sparsity_weight > 0:
             sparsity = opacity_sparsity(
-                [g.opacities for row in out.gaussians_world for g in row], self.loss_config.opacity_sparsity
+                [g.opacities for row in out.gaussians_world for g in row],
+                self.loss_config.opacity_sparsity,
+                self.model.config.num_anchors,
             )
             loss = loss + self.loss_config.opacity_sparsity_weight * sparsity
             terms = {**terms, "opacity_sparsity": sparsity.detach(), "total": loss.detach()}

@@ -6,12 +6,17 @@ from agents.env_factory import EnvSpec, ScenePoolSpec, worker_indices
 
 
 @pytest.mark.parametrize(
-    ("preset", "coverage", "occupancy"),
-    [("coverage", 1.0, 0.0), ("occupancy", 0.0, 20.0), ("both", 1.0, 20.0)],
+    ("preset", "coverage", "occupancy", "embodied"),
+    [
+        ("coverage", 1.0, 0.0, 0.0),
+        ("occupancy", 0.0, 20.0, 0.0),
+        ("both", 1.0, 20.0, 0.0),
+        ("embodied", 1.0, 0.0, 100.0),
+    ],
 )
-def test_reward_presets_turn_into_env_reward_weights(preset, coverage, occupancy):
-    kwargs = EnvSpec(reward=preset).make_kwargs()
-    assert kwargs["reward"]["coverage"] == coverage and kwargs["reward"]["occupancy"] == occupancy
+def test_reward_presets_turn_into_env_reward_weights(preset, coverage, occupancy, embodied):
+    reward = EnvSpec(reward=preset).make_kwargs()["reward"]
+    assert (reward["coverage"], reward["occupancy"], reward["embodied"]) == (coverage, occupancy, embodied)
 
 
 def test_env_spec_checks_and_round_trip():

@@ -87,6 +87,24 @@ def test_coverage_monotone_and_reward_terms_sum():
     env.close()
 
 
+def test_embodied_reward_is_the_gain_of_the_evaluated_iou():
+    env = ExploreEnv(**small_kwargs(reward={"coverage": 0.0, "embodied": 10.0}, info_metrics=True))
+    _, info = env.reset(seed=0)
+    start = prev = info["iou"]
+    total = 0.0
+    for _, (_, reward, _, _, info) in _random_walk(env, 30, seed=5):
+        # The term reads the same IoU on the observed voxels that the evaluation reports.
+        assert reward == pytest.approx(10.0 * (info["iou"] - prev), abs=1e-9)
+        total, prev = total + reward, info["iou"]
+    assert total == pytest.approx(10.0 * (info["iou"] - start), abs=1e-9)
+    assert (
+        abs(total) > 1e-6
+    )  # the oracle's IoU moves too (it is scored on the env's trace), so this is not 0 = 0
+    env.close()
+    with pytest.raises(ValueError, match=r"embodied rewards .* need a mapper"):
+        ExploreEnv(**small_kwargs(mapper=None, reward={"embodied": 1.0}))
+
+
 def test_oracle_iou_and_metrics():
     env = ExploreEnv(**small_kwargs(info_metrics=True))
     env.reset(seed=0)

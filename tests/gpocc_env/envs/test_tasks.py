@@ -26,6 +26,16 @@ def test_explore_task_is_the_reward_config_and_coverage_target():
     assert task.step(_outcome(0.0, 5.0, stopped=True))[1]  # so does stop
 
 
+def test_the_embodied_term_pays_the_gain_of_the_observed_iou():
+    task = make_task("explore", ExploreConfig(reward=RewardConfig(coverage=0.0, embodied=50.0)))
+    assert task.needs_embodied_iou and not task.needs_scene_iou
+    task.reset(_outcome(0.0, embodied_iou=0.8))
+    assert task.step(_outcome(0.1, embodied_iou=0.7))[0] == pytest.approx({"embodied": -5.0})
+    assert task.step(_outcome(0.1, embodied_iou=0.75))[0] == pytest.approx({"embodied": 2.5})
+    with pytest.raises(ValueError, match="embodied term is on"):
+        task.step(_outcome(0.1))
+
+
 def test_coverage_target_task_rewards_success_once_and_ends():
     task = CoverageTargetTask(target=0.3, success=2.0, step_cost=0.1)
     task.reset(_outcome(0.0))

@@ -9,6 +9,7 @@ import torch
 from gpocc_env.core.grid import VoxelGridSpec
 from perception.losses import LossConfig
 from perception.losses.opacity import (
+    occlusion_weights,
     opacity_sparsity,
     opacity_sparsity_reference,
     opacity_surface_loss,
@@ -67,11 +68,12 @@ def test_targets_say_occupied_or_empty_and_skip_what_is_not_scored():
     assert float(bad) > 5 * float(good)
 
 
-@pytest.mark.parametrize("form", ["l1", "log"])
+@pytest.mark.parametrize("form", ["l1", "log", "log_occluded"])
 def test_the_sparsity_equals_its_per_gaussian_reference_forward_and_backward(form):
     gen = torch.Generator().manual_seed(7)
-    frames = [torch.rand(n, generator=gen, dtype=torch.float64).requires_grad_(True) for n in (30, 1, 12)]
-    fast, slow = opacity_sparsity(frames, form), opacity_sparsity_reference(frames, form)
+    sizes, k = ((30, 1, 12), 1) if form != "log_occluded" else ((30, 3, 12), 3)  # whole rays of K = 3
+    frames = [torch.rand(n, generator=gen, dtype=torch.float64).requires_grad_(True) for n in sizes]
+    fast, slow = opacity_sparsity(frames, form, k), opacity_sparsity_reference(frames, form, k)
     torch.testing.assert_close(fast, slow, atol=1e-12, rtol=1e-10)
     for g_fast, g_slow in zip(
         torch.autograd.grad(fast, frames), torch.autograd.grad(slow, frames), strict=True
@@ -92,3 +94,23 @@ def test_the_log_sparsity_pulls_weak_gaussians_harder_than_opaque_ones():
         LossConfig(opacity_sparsity="l0")
     with pytest.raises(ValueError, match="at least one frame"):
         opacity_sparsity([])
+
+
+def test_the_occluded_form_spares_the_front_of_each_ray_and_pulls_what_it_hides():
+    # two rays of K = 3, front to back: an opaque front (0.95) hides the rest; a faint front (0.02) does not
+    logits = torch.tensor([3.0, 0.0, -3.0, -4.0, 0.0, -3.0], dtype=torch.float64, requires_grad=True)
+    a = torch.sigmoid(logits)
+    weights = occlusion_weights(a.reshape(2, 3))
+    assert weights[:, 0].tolist() == [0.0, 0.0]  # nothing in front of the first Gaussian of a ray
+    assert weights[0, 1] == pytest.approx(float(a[0])) and weights[0, 2] > 0.97
+    assert weights[1, 1] < 0.02  # behind a faint front, a light pull; behind both, what they block together
+    assert weights[1, 2] == pytest.approx(1.0 - float((1.0 - a[3]) * (1.0 - a[4])))
+    (grad,) = torch.autograd.grad(opacity_sparsity([a], "log_occluded", 3), logits, retain_graph=True)
+    (plain,) = torch.autograd.grad(opacity_sparsity([a], "log"), logits)
+    assert grad[0] == 0.0 and grad[3] == 0.0  # the front Gaussians: no pull (weights carry no gradient)
+    assert grad[1] == pytest.approx(float(plain[1]) * float(a[0]))  # the hidden one: the log pull, weighted
+    assert grad[4] < 0.05 * plain[4]
+    with pytest.raises(ValueError, match="K >= 2 anchors per ray and whole rays"):
+        opacity_sparsity([a[:5]], "log_occluded", 3)
+    with pytest.raises(ValueError, match="K >= 2"):
+        opacity_sparsity([a], "log_occluded", 1)

@@ -13,6 +13,7 @@ import torch.multiprocessing as mp
 from perception.checkpoints import load_checkpoint, save_checkpoint
 from perception.data import FrameDataset
 from perception.losses import LossConfig
+from perception.losses.opacity import opacity_sparsity
 from perception.models import GPOccModel, preset
 from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.splatting import SplatConfig
@@ -397,6 +398,18 @@ def test_the_training_step_adds_an_extra_term_only_when_weighted(tiny_train_data
         torch.testing.assert_close(terms[term], opacities.mean().detach(), atol=1e-6, rtol=1e-6)
         with pytest.raises(ValueError, match="opacity_geometry"):  # without it nothing holds them up
             TrainingStep(GPOccModel(preset("gpocc", **TINY_MODEL)), LossConfig(opacity_sparsity_weight=1.0))
+        # the occluded form reads the model's K: the frame's Gaussians are whole rays, front to back
+        occluded = LossConfig(opacity_sparsity_weight=1.0, opacity_sparsity="log_occluded")
+        _, terms_occ = TrainingStep(model, occluded)(batch, temporal=False)
+        k = model.config.num_anchors
+        expected = opacity_sparsity(
+            [g.opacities for row in out.gaussians_world for g in row], "log_occluded", k
+        )
+        torch.testing.assert_close(terms_occ[term], expected.detach(), atol=1e-6, rtol=1e-6)
+        assert 0 < float(terms_occ[term]) < float(opacity_sparsity([opacities], "log"))
+        one_anchor = GPOccModel(preset("gpocc", **{**TINY_MODEL, "num_anchors": 1}, splat=splat))
+        with pytest.raises(ValueError, match="num_anchors=1"):
+            TrainingStep(one_anchor, occluded)
     if term == "pixel_semantics":  # a data set without class images is a clear error
         config = dataclasses.replace(LossConfig(), pixel_semantic_weight=1.0)
         with pytest.raises(ValueError, match="rendered class images"):
