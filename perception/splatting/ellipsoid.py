@@ -139,7 +139,7 @@ def accumulate_ellipsoid_fields(
     g, u, A, lo, hi = g[keep], sel(u), sel(A), sel(lo), sel(hi)
     w, alpha, c = mixture_weights(g, grid.voxel_size, config)
     coef = torch.cat([w.unsqueeze(-1), w.unsqueeze(-1) * c], dim=-1)  # [N, 12] (W, S)
-    alpha = alpha if config.opacity_geometry else None
+    alpha = alpha if config.geometry_reads_opacity else None
     # q(d) = d^T A d, d = voxel centre - mean (voxel units). Its shadow on the xy plane is the ellipse
     # of the Schur complement P = A_xy - A_xz A_zx / A_zz; its shadow on x is |dx| <= m sigma_x.
     a = A[:, 2, 2]

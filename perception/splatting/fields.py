@@ -4,7 +4,8 @@ GaussianFormer-2's probabilistic superposition (docs/architecture.md §3 "Gaussi
 sec:gs2occ): for a voxel centre ``x`` and Gaussians ``i``
 
     g_i(x)   = exp(-1/2 (x - mu_i)^T Sigma_i^-1 (x - mu_i))
-    occ(x)   = 1 - prod_i (1 - alpha_i g_i(x))        alpha_i = 1 (default) or a_i (opacity_geometry)
+    occ(x)   = 1 - prod_i (1 - alpha_i g_i(x))        alpha_i = 1 (default), a_i (opacity_geometry)
+                                                       or a soft step of a_i at tau (opacity_gate)
     p_i(x)   = a_i sqrt(det Sigma_i^-1) g_i(x)         semantic mixture prior
     sem_c(x) = sum_i p_i c_ic / sum_i p_i              c_i = softmax of the semantic logits
     out(x)   = [1 - occ, occ * sem_1 .. occ * sem_11]
@@ -16,6 +17,8 @@ into the 12-way output. The prior ``sqrt(det Sigma^-1) = 1 / (s_x s_y s_z)`` is 
 """
 
 from __future__ import annotations
+
+import math
 
 from dataclasses import dataclass
 
@@ -80,8 +83,22 @@ def mixture_weights(g: Gaussians, voxel_size: float, config: SplatConfig) -> tup
         geometry factor (1 or the opacity) and the class probabilities.
     """
     w = g.opacities * (voxel_size**3) / g.scales.prod(dim=-1)
-    alpha = g.opacities if config.opacity_geometry else torch.ones_like(g.opacities)
-    return w, alpha, g.semantic_probs()
+    return w, geometry_factor(g.opacities, config), g.semantic_probs()
+
+
+def geometry_factor(
+    opacities: Tensor,  # [N] in (0, 1)
+    config: SplatConfig,
+) -> Tensor:  # -> [N] alpha_i of occ = 1 - prod(1 - alpha_i g_i)
+    """The geometry factor: 1, the opacity (``opacity_geometry``) or its soft step at tau (``opacity_gate``)."""
+    if config.opacity_geometry:
+        return opacities
+    if config.opacity_gate:
+        a = opacities.clamp(1e-7, 1.0 - 1e-6)  # the logit stays finite, and so does its gradient
+        tau = config.opacity_gate_tau
+        logit_tau = math.log(tau / (1.0 - tau))
+        return torch.sigmoid(config.opacity_gate_slope * (torch.log(a) - torch.log1p(-a) - logit_tau))
+    return torch.ones_like(opacities)
 
 
 def compose_probabilities(fields: Tensor, shape: tuple[int, int, int], eps: float) -> Tensor:

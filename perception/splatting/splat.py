@@ -297,7 +297,7 @@ def splat_fields(g: Gaussians, grid: VoxelGridSpec, config: SplatConfig = DEFAUL
     # (w, w c): the mixture prior and the weighted semantics, per (sorted) Gaussian
     coef = torch.cat([w.unsqueeze(-1), w.unsqueeze(-1) * c], dim=-1)[o]
     fields = _StencilScatter.apply(
-        feat, alpha[o] if config.opacity_geometry else None, coef, plan, config.eps
+        feat, alpha[o] if config.geometry_reads_opacity else None, coef, plan, config.eps
     )
     return fields[:-1]
 

@@ -40,11 +40,11 @@ class TrainingStep(nn.Module):
 
     def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
         super().__init__()
-        if loss.opacity_sparsity_weight > 0 and not model.config.splat.opacity_geometry:
+        if loss.opacity_sparsity_weight > 0 and not model.config.splat.geometry_reads_opacity:
             raise ValueError(
                 "LossConfig.opacity_sparsity_weight > 0 needs the opacity in the splat's geometry: without "
                 "it nothing holds any opacity up and the penalty drives them all to 0; set the model's "
-                'splat.opacity_geometry to true (--model-overrides \'{"splat": {"opacity_geometry": true}}\') '
+                'splat.opacity_geometry (or splat.opacity_gate) to true (--model-overrides \'{"splat": {"opacity_geometry": true}}\') '
                 "or opacity_sparsity_weight to 0"
             )
         if (

@@ -23,11 +23,11 @@ from tests.perception.splatting.test_splat import gaussians_in, small_grid
 TOL = {"rtol": 1e-5, "atol": 1e-6}
 
 
-@pytest.mark.parametrize("opacity_geometry", [False, True])
+@pytest.mark.parametrize("geometry", ["kernel", "opacity_geometry", "opacity_gate"])
 @pytest.mark.parametrize("yaw", [0.0, 0.3])
-def test_matches_the_reference_including_the_grid_border(opacity_geometry, yaw):
+def test_matches_the_reference_including_the_grid_border(geometry, yaw):
     grid = small_grid(yaw=yaw)
-    config = SplatConfig(opacity_geometry=opacity_geometry)
+    config = SplatConfig(**({geometry: True} if geometry != "kernel" else {}))
     g = gaussians_in(grid, 60, seed=3, dtype=torch.float32)  # many reach past the border
     fast = ellipsoid_fields(g, grid, config)
     ref = ellipsoid_fields_reference(g, grid, config)

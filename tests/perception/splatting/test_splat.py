@@ -111,6 +111,25 @@ def test_opacity_geometry_option_scales_the_kernel():
     torch.testing.assert_close(weighted[2, 1, 1, 0], torch.tensor(1 - 0.4 * k, dtype=DT))
 
 
+def test_opacity_gate_is_a_soft_step_at_the_pruning_threshold():
+    grid = VoxelGridSpec(np.zeros(3), 0.1, (3, 3, 3))
+    k = math.exp(-0.5)
+    gated = SplatConfig(radius_sigmas=7.0, opacity_gate=True, opacity_gate_slope=2.0)
+    occ = {}
+    for a in (0.001, 0.01, 0.1, 0.9):
+        g = isotropic([[0.15, 0.15, 0.15]], 0.1, [a], [[0.0] * 11])
+        occ[a] = float(1.0 - gaussians_to_occupancy(g, grid, gated)[2, 1, 1, 0])  # voxel one sigma away
+    gate = lambda a: 1.0 / (1.0 + ((0.01 / 0.99) * (1.0 - a) / a) ** 2.0)  # noqa: E731
+    for a, value in occ.items():
+        assert value == pytest.approx(gate(a) * k, rel=1e-9)
+    assert occ[0.01] == pytest.approx(0.5 * k) and occ[0.001] < 0.02 * k and occ[0.1] > 0.98 * k
+    assert occ[0.9] == pytest.approx(k, rel=1e-3)  # above tau the geometry is the kernel's, as without
+    with pytest.raises(ValueError, match="set one of them"):
+        SplatConfig(opacity_gate=True, opacity_geometry=True)
+    with pytest.raises(ValueError, match="opacity_gate_tau"):
+        SplatConfig(opacity_gate=True, opacity_gate_tau=0.0)
+
+
 def test_empty_voxels_are_empty_and_gaussians_outside_do_nothing():
     grid = small_grid()
     far = gaussians_in(grid, 5, seed=1)
@@ -127,11 +146,16 @@ def test_empty_voxels_are_empty_and_gaussians_outside_do_nothing():
 
 
 # --- sparse vs dense -----------------------------------------------------------------------------
-@pytest.mark.parametrize("opacity_geometry", [False, True])
-def test_sparse_matches_dense_forward_and_backward(opacity_geometry: bool):
+@pytest.mark.parametrize("geometry", ["kernel", "opacity_geometry", "opacity_gate"])
+def test_sparse_matches_dense_forward_and_backward(geometry: str):
     grid = small_grid()
     g = gaussians_in(grid, 25, seed=2)
-    cfg = SplatConfig(radius_sigmas=7.0, opacity_geometry=opacity_geometry)
+    if geometry == "opacity_gate":  # opacities on both sides of the gate's tau
+        g.opacities = torch.logspace(-4, -0.01, 25, dtype=DT)[
+            torch.randperm(25, generator=torch.Generator().manual_seed(1))
+        ]
+    flags = {geometry: True} if geometry != "kernel" else {}
+    cfg = SplatConfig(radius_sigmas=7.0, **flags)
     ls = leaves(g)
     sparse = gaussians_to_occupancy(g, grid, cfg)
     dense = gaussians_to_occupancy_dense(g, grid, cfg)
