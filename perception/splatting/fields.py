@@ -19,7 +19,6 @@ into the 12-way output. The prior ``sqrt(det Sigma^-1) = 1 / (s_x s_y s_z)`` is 
 from __future__ import annotations
 
 import math
-
 from dataclasses import dataclass
 
 import torch
