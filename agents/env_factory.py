@@ -25,7 +25,7 @@ from gpocc_env.mappers.registry import mapper_names
 from gpocc_env.scenes.cache import SceneCache
 from perception.default_checkpoint import DEFAULT_CHECKPOINT
 
-RewardPreset = Literal["coverage", "occupancy", "both", "embodied"]
+RewardPreset = Literal["coverage", "occupancy", "both", "embodied", "all"]
 #: How a vector env runs its workers: ``subproc`` (SB3's ``SubprocVecEnv``, lockstep), ``dummy`` (in
 #: process) or ``free_running`` (worker processes that also hold a copy of the policy and collect
 #: a rollout on their own: agents/sb3/free_running.py).
@@ -55,12 +55,14 @@ class EnvSpec(StrictConfig):
             fixed-length episodes run in lockstep, integrate on the same steps
             (``GPOccMapperConfig.keyframe_every``).
         reward: ``"coverage"`` (explored floor m^2), ``"occupancy"`` (gain of the mapper's scene IoU against
-            the ground truth: a privileged, training-time signal), ``"both"``, or ``"embodied"``
+            the ground truth: a privileged, training-time signal), ``"both"``, ``"embodied"``
             (coverage + the gain of the mapper's IoU on the voxels observed so far, the figure the
-            agents' evaluation reports; privileged too; meant for a learned mapper).
+            agents' evaluation reports; privileged too; meant for a learned mapper), or ``"all"`` (the
+            three together: the scene-IoU term keeps a policy paid for the embodied IoU from raising
+            it by seeing less, since unseen occupied voxels count against the scene IoU).
         coverage_weight: Reward per m^2 of newly explored floor (ANS uses 0.02; 1.0 keeps PPO's returns O(10)).
         occupancy_weight: Reward per unit gain of the scene-level IoU (IoU is 0..1 over the whole scene).
-        embodied_weight: Reward per unit gain of the IoU on the observed voxels (``reward="embodied"``;
+        embodied_weight: Reward per unit gain of the IoU on the observed voxels (``reward="embodied"`` or ``"all"``;
             the IoU falls by ~0.15 over a 500-step walk, so 100 makes it O(10) like the coverage).
         collision_penalty: Subtracted on a step whose forward motion was blocked.
         max_episode_steps: Episode length (Habitat exploration: 500).
@@ -112,9 +114,9 @@ class EnvSpec(StrictConfig):
     def make_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of ``gymnasium.make(self.env_id, **kwargs)``."""
         reward = {
-            "coverage": self.coverage_weight if self.reward in ("coverage", "both", "embodied") else 0.0,
-            "occupancy": self.occupancy_weight if self.reward in ("occupancy", "both") else 0.0,
-            "embodied": self.embodied_weight if self.reward == "embodied" else 0.0,
+            "coverage": self.coverage_weight if self.reward != "occupancy" else 0.0,
+            "occupancy": self.occupancy_weight if self.reward in ("occupancy", "both", "all") else 0.0,
+            "embodied": self.embodied_weight if self.reward in ("embodied", "all") else 0.0,
             "collision": self.collision_penalty,
         }
         kwargs: dict[str, Any] = {

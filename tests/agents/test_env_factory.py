@@ -12,6 +12,7 @@ from agents.env_factory import EnvSpec, ScenePoolSpec, worker_indices
         ("occupancy", 0.0, 20.0, 0.0),
         ("both", 1.0, 20.0, 0.0),
         ("embodied", 1.0, 0.0, 100.0),
+        ("all", 1.0, 20.0, 100.0),
     ],
 )
 def test_reward_presets_turn_into_env_reward_weights(preset, coverage, occupancy, embodied):
