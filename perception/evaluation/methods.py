@@ -46,12 +46,7 @@ def _sensor_depth(model: GPOccModel, frame: Frame, device: torch.device) -> torc
 def with_prune_tau(model: GPOccModel, prune_tau: float | None) -> GPOccModel:
     """``model`` with another opacity-pruning threshold (same weights, eval mode, same device); None or
     its own threshold returns ``model`` itself."""
-    if prune_tau is None or prune_tau == model.config.prune_tau:
-        return model
-    device = next(model.parameters()).device
-    out = GPOccModel(model.config.replace(prune_tau=prune_tau))
-    out.load_state_dict(model.state_dict())
-    return out.to(device).eval()
+    return model if prune_tau is None else model.with_prune_tau(prune_tau)
 
 
 def load_model(path: str | Path, prune_tau: float | None = None, device: str = "cpu") -> GPOccModel:

@@ -68,7 +68,7 @@ class OccupancyEvalConfig(StrictConfig):
     main: Role whose model the depth back-projection baseline uses.
     pruning_ablation_of: Role evaluated again at the other opacity-pruning setting (None = skip):
         without pruning if its checkpoint prunes, else with the paper's tau = 0.01. Where the
-        role's rule merges anchors per ray (``anchors_per_ray``), which needs every anchor, the
+        role's rule merges anchors per ray (``anchors_per_ray``; the paper has no such budget), the
         ablation keeps all K and adds the unpruned row with all K (``"<role> (all K anchors)"``).
     pruning_ablation_only: Score only that ablation row, not the checkpoints themselves (to split a
         long evaluation over parallel processes; merge them with ``cli --merge``).
@@ -197,8 +197,8 @@ def evaluate(config: OccupancyEvalConfig) -> dict[str, Any]:
         settings = mapper_config(role)
         pair = [(pruning_name, with_prune_tau(models[role], prune_tau))]  # same weights: no second read
         if settings.anchors_per_ray is not None:
-            # The per-ray merge needs every anchor of a ray, which pruning removes; both rows of the
-            # pair then keep all K anchors, so that they differ in the pruning alone.
+            # The paper's Table 4 has no per-ray budget: both rows of the pair keep all K anchors,
+            # so that they differ in the pruning alone (the budgeted mapper prunes inside its merge).
             settings = settings.replace(anchors_per_ray=None)
             pair.append((ROLE_NAMES[role] + ALL_ANCHORS_SUFFIX, models[role]))
             logger.info(

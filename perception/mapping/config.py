@@ -28,8 +28,8 @@ class GPOccMapperConfig(StrictConfig):
         multiple of 4 * fusion_pool).
     observed_margin: Metres behind the predicted surface still counted as observed.
     anchors_per_ray: Gaussians kept per ray (each the moment merge of ``K / n`` consecutive
-        anchors; module docstring), or None for all K (the paper). Must divide K; needs the model's
-        Gaussians unpruned (``prune_tau`` 0), so that every ray has its K anchors.
+        anchors; module docstring), or None for all K (the paper). Must divide K; with a model
+        that prunes, the pruning is applied inside the merge (the model then runs unpruned).
     cull_outside_grid: Drop the frame Gaussians that cannot reach the scene grid before fusion
         (module docstring); False keeps every Gaussian, as the paper's memory does.
     occupancy_field: ``"incremental"`` (default): the running field of the memory's changes,

@@ -9,7 +9,9 @@ the region (sec:gs2occ).
 Per-ray budget (``anchors_per_ray``; None, the paper's setting, keeps all K): the model places its
 K anchors of a ray consecutively (sec:ray); ``anchors_per_ray = n`` merges each run of ``K / n`` of
 them into one Gaussian by moment matching (:func:`~perception.memory.fusion.merge_consecutive`)
-before the memory sees the frame. The merged Gaussian covers the stretch of the ray its parts
+before the memory sees the frame. A model that prunes (``prune_tau > 0``) runs unpruned under a
+budget, since the merge needs each ray's anchors in order, and the merge leaves out the Gaussians
+the pruning would remove (a run with none left is dropped): the paper's pruning, then the merge. The merged Gaussian covers the stretch of the ray its parts
 covered, so the occupancy keeps its shape while the memory, the field and every later step handle
 ``n / K`` as many Gaussians (the per-step cost of the learned mapper is dominated by them). Its
 occupancy threshold is calibrated with it (``benchmarks/embodied_calibration.py``).
@@ -126,6 +128,12 @@ class GPOccMapper(MapperBase):
         self.device = torch.device(device)
         self.model = model.to(self.device).eval()
         self._ray_group = self._check_ray_budget()
+        self._merge_prune_tau = 0.0
+        if self._ray_group > 1 and self.model.config.prune_tau > 0:
+            # The merge needs each ray's K anchors in order, which the model's pruning breaks: the
+            # model runs unpruned and the merge drops the same Gaussians (a < tau, sec:gs2occ).
+            self._merge_prune_tau = self.model.config.prune_tau
+            self.model = self.model.with_prune_tau(0.0)
         self.incremental = self.config.occupancy_field == "incremental"
         self.memory = GaussianMemory(self.config.memory, device=self.device, track_changes=self.incremental)
         self._grid: VoxelGridSpec | None = None
@@ -210,7 +218,8 @@ class GPOccMapper(MapperBase):
                 self.memory.drop(torch.from_numpy(free))
             frame_gaussians = out.gaussians_world[0][v]
             if self._ray_group > 1:
-                frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group)
+                keep = frame_gaussians.opacities >= self._merge_prune_tau if self._merge_prune_tau else None
+                frame_gaussians = merge_consecutive(frame_gaussians, self._ray_group, keep)
             if self.config.cull_outside_grid:  # one voxel of margin: the merge radius is smaller
                 keep = reaches_grid(frame_gaussians, grid, splat, 1)
                 frame_gaussians = frame_gaussians[keep & self.memory.in_cell_box(frame_gaussians.means)]
@@ -343,12 +352,6 @@ class GPOccMapper(MapperBase):
         if k % n:
             raise ValueError(
                 f"GPOccMapperConfig.anchors_per_ray={n} must divide the model's num_anchors (K = {k})"
-            )
-        if self.model.config.prune_tau > 0:
-            raise ValueError(
-                f"GPOccMapperConfig.anchors_per_ray={n} needs every anchor of a ray, but the model prunes "
-                f"Gaussians of opacity < {self.model.config.prune_tau}: load it with prune_tau 0 "
-                "(perception.evaluation.methods.with_prune_tau) or set anchors_per_ray=None"
             )
         return k // n
 

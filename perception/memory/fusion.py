@@ -104,7 +104,11 @@ def merge_by_moments(
     )
 
 
-def merge_consecutive(g: Gaussians, group: int) -> Gaussians:
+def merge_consecutive(
+    g: Gaussians,  # [N] world, runs of ``group`` consecutive Gaussians
+    group: int,
+    keep: Tensor | None = None,  # [N] bool, the Gaussians that take part (None: all)
+) -> Gaussians:
     """Moment-matched merge of every ``group`` consecutive Gaussians into one (weights p).
 
     The learned mapper's per-ray budget: the model emits its K anchors of a ray consecutively
@@ -112,34 +116,42 @@ def merge_consecutive(g: Gaussians, group: int) -> Gaussians:
     ray its parts covered. The same merge as :func:`merge_by_moments` with the first Gaussian of a
     group kept and the others absorbed, in one reshape.
 
+    With ``keep`` (the mapper's opacity pruning, sec:gs2occ, applied before the merge): a Gaussian
+    not kept has weight 0, so each output is the merge of its group's kept Gaussians, and a group
+    with none kept is dropped.
+
     Args:
         g: ``[N]`` Gaussians, ``N`` a multiple of ``group``.
-        group: Gaussians merged into each output one (1 returns ``g``).
+        group: Gaussians merged into each output one (1 returns ``g``, or its kept ones).
+        keep: ``[N]`` bool mask of the Gaussians that take part, or None for all.
 
     Returns:
-        ``[N / group]`` Gaussians.
+        ``[N / group]`` Gaussians (without ``keep``), else one per group with a kept Gaussian, in order.
     """
     if group < 1 or len(g) % group:
         raise ValueError(f"merge_consecutive: {len(g)} Gaussians do not split into groups of {group}")
+    if keep is not None and keep.shape != (len(g),):
+        raise ValueError(f"merge_consecutive: keep must be a [{len(g)}] bool mask, got {tuple(keep.shape)}")
     if group == 1:
-        return g
+        return g if keep is None else g[keep]
     n = len(g) // group
     w = g.confidence().view(n, group)
+    if keep is not None:
+        w = w * keep.view(n, group).to(w.dtype)
     weight = w.sum(1)
+    live = weight > 0 if keep is not None else None
+    safe = weight.clamp_min(torch.finfo(weight.dtype).tiny) if keep is not None else weight
 
     def mean_of(value: Tensor) -> Tensor:  # [N, ...] -> [n, ...]
         v = value.reshape(n, group, *value.shape[1:])
         shape = (n, group) + (1,) * (v.dim() - 2)
-        return (w.view(shape) * v).sum(1) / weight.view((n,) + (1,) * (v.dim() - 2))
+        return (w.view(shape) * v).sum(1) / safe.view((n,) + (1,) * (v.dim() - 2))
 
     mean = mean_of(g.means)
     d = (g.means.view(n, group, 3) - mean.unsqueeze(1)).reshape(-1, 3)
     second = mean_of(g.covariances() + d.unsqueeze(-1) * d.unsqueeze(-2))
+    opacities, semantics = mean_of(g.opacities), mean_of(g.semantics)
+    if live is not None:  # a group with nothing kept has a zero average: drop it before the eigensolve
+        mean, second, opacities, semantics = mean[live], second[live], opacities[live], semantics[live]
     scales, rotations = covariances_to_scales_rotations(second)
-    return Gaussians(
-        means=mean,
-        scales=scales,
-        rotations=rotations,
-        opacities=mean_of(g.opacities),
-        semantics=mean_of(g.semantics),
-    )
+    return Gaussians(means=mean, scales=scales, rotations=rotations, opacities=opacities, semantics=semantics)

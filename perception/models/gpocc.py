@@ -175,6 +175,16 @@ class GPOccModel(nn.Module):
         """Steps currently held in the key/value cache (at most ``cache_window - 1``)."""
         return 0 if self._cache is None else self._cache.num_cached_steps()
 
+    def with_prune_tau(self, prune_tau: float) -> GPOccModel:
+        """The same weights with another opacity-pruning threshold (a new model in eval mode on the
+        same device; ``self`` when the threshold is its own)."""
+        if prune_tau == self.config.prune_tau:
+            return self
+        device = next(self.parameters()).device
+        out = GPOccModel(self.config.replace(prune_tau=prune_tau))
+        out.load_state_dict(self.state_dict())
+        return out.to(device).eval()
+
     def num_parameters(self) -> dict[str, int]:
         """Parameter counts per component and in total."""
         parts: dict[str, nn.Module | None] = {

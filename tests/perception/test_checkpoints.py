@@ -104,7 +104,8 @@ def test_incompatible_versions_configs_and_weights_are_clear_errors(tmp_path):
 
 
 # file: (fusion, offsets, anchors per ray, prior, opacity pruning, embodied threshold, the mapper's
-# per-ray budget, depth-geometry features), as README and perception.md say; pruning off and each
+# per-ray budget, depth-geometry features), as README and perception.md say; pruning off (but for
+# gpocc_pp_rgbd.pt, twentieth session: the paper's tau, pruned inside the per-ray merge) and each
 # rule calibrated on train (perception.md: eighth session; the per-ray budget of gpocc_pp.pt, ninth
 # session; the geometry features of gpocc_pp_rgbd.pt, fourteenth session)
 SHIPPED = {
@@ -112,7 +113,7 @@ SHIPPED = {
     "gpocc.pt": ("none", False, 16, "builtin", 0.0, 0.9995, None, False),
     "gpocc_fusion.pt": ("temporal", False, 16, "builtin", 0.0, 0.9995, None, False),
     "gpocc_no_ray_sampling.pt": ("none", False, 1, "builtin", 0.0, 0.9, None, False),
-    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.0, 0.65, 4, True),
+    "gpocc_pp_rgbd.pt": ("temporal", True, 16, "sensor_depth", 0.01, 0.65, 4, True),
 }
 
 

@@ -220,10 +220,38 @@ def test_the_per_ray_budget_merges_each_rays_anchors(tmp_path):
     assert (budget.labels() > 0).any()
     with pytest.raises(ValueError, match="divide"):
         make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs={"anchors_per_ray": 3})
-    with pytest.raises(ValueError, match="prune_tau"):
-        make_mapper(tmp_path, prune_tau=0.01, mapper_kwargs={"anchors_per_ray": 4})
     with pytest.raises(ValueError, match="anchors_per_ray"):
         make_mapper(tmp_path, mapper_kwargs={"anchors_per_ray": 0})
+
+
+def test_a_pruning_model_under_the_budget_is_pruned_then_merged(tmp_path):
+    """The model's pruning would break the rays' runs: the mapper prunes inside the merge instead."""
+    from perception.memory.fusion import merge_consecutive
+
+    kwargs = {"cull_outside_grid": False}
+    fed: dict[str, object] = {}
+
+    def run(name: str, mapper) -> None:
+        update = mapper.memory.update
+        mapper.memory.update = lambda g: (fed.__setitem__(name, g), update(g))[1]
+        mapper.reset(SCENE)
+        mapper.update(make_frames(0, cameras=1))
+
+    run("full", make_mapper(tmp_path, prune_tau=0.0, mapper_kwargs=kwargs))
+    full = fed["full"]
+    tau = float(full.opacities.quantile(0.6))  # prunes some Gaussians of most rays, all of some runs
+    pruned = make_mapper(tmp_path, prune_tau=tau, mapper_kwargs={**kwargs, "anchors_per_ray": 4})
+    assert pruned.model.config.prune_tau == 0.0  # the model itself runs unpruned
+    run("pruned", pruned)
+    keep = full.opacities >= tau
+    expected = merge_consecutive(full, 4, keep)
+    got = fed["pruned"]
+    runs_kept = int(keep.view(-1, 4).any(dim=1).sum())
+    assert 0 < runs_kept < len(full) // 4 and len(got) == runs_kept == len(expected)
+    torch.testing.assert_close(got.means, expected.means)
+    torch.testing.assert_close(got.covariances(), expected.covariances())
+    torch.testing.assert_close(got.opacities, expected.opacities)
+    assert_sums_close(pruned.field.fields, _from_scratch(pruned)[0])
 
 
 def test_the_mappers_memory_is_bounded_per_observed_voxel(tmp_path):

@@ -268,6 +268,36 @@ def test_merging_consecutive_gaussians_is_the_moment_merge_of_each_group():
         merge_consecutive(g, 5)
 
 
+def test_merging_consecutive_kept_gaussians_matches_a_loop_over_groups():
+    """With a keep mask each output is the merge of its group's kept Gaussians (forward and backward)."""
+    from perception.memory.fusion import merge_consecutive
+
+    g = lattice_frame(seed=3)[torch.arange(48)]
+    keep = torch.rand(48, generator=torch.Generator().manual_seed(4)) < 0.5
+    keep[:4] = False  # a group with nothing kept is dropped
+    keep[4:8] = torch.tensor([False, True, False, False])  # one kept: itself
+    means = g.means.clone().requires_grad_(True)
+    g = Gaussians(means, g.scales, g.rotations, g.opacities, g.semantics)
+    merged = merge_consecutive(g, 4, keep)
+    parts = [g[torch.nonzero(keep[i : i + 4]).squeeze(1) + i] for i in range(0, 48, 4)]
+    reference = [merge_consecutive(p, len(p)) for p in parts if len(p)]
+    assert len(merged) == len(reference) == int(keep.view(12, 4).any(1).sum())
+    ref_means = torch.cat([r.means for r in reference])
+    torch.testing.assert_close(merged.means, ref_means, rtol=1e-6, atol=1e-7)
+    torch.testing.assert_close(
+        merged.covariances(), torch.cat([r.covariances() for r in reference]), rtol=1e-5, atol=1e-9
+    )
+    torch.testing.assert_close(merged.opacities, torch.cat([r.opacities for r in reference]))
+    torch.testing.assert_close(merged.means[0], g.means[5])
+    (grad,) = torch.autograd.grad(merged.means.square().sum(), means)
+    (ref_grad,) = torch.autograd.grad(ref_means.square().sum(), means)
+    torch.testing.assert_close(grad, ref_grad, rtol=1e-6, atol=1e-7)
+    assert grad[~keep].abs().max() == 0
+    torch.testing.assert_close(merge_consecutive(g, 1, keep).means, g.means[keep])
+    with pytest.raises(ValueError, match="keep"):
+        merge_consecutive(g, 4, keep[:8])
+
+
 @settings(max_examples=25, deadline=None)
 @given(
     seed=st.integers(0, 10_000),
