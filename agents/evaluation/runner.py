@@ -29,7 +29,7 @@ from agents.env_factory import (
 )
 from agents.scripted.base import ScriptedAgent
 from gpocc_env.core.config import StrictConfig, is_int
-from gpocc_env.core.files import atomic_write_text
+from gpocc_env.core.files import atomic_write_text, sha256_of
 from gpocc_env.core.threads import torch_threads
 from gpocc_env.mappers.registry import mapper_names
 
@@ -144,11 +144,17 @@ class EpisodeRecord:
 
 @dataclass
 class EvalResults:
-    """All episodes of an evaluation, in the order they ran."""
+    """All episodes of an evaluation, in the order they ran.
+
+    ``mapper_sha256`` names the learned mapper's checkpoint by its bytes (None for the oracle, and in
+    results written before it was recorded): a path such as the shipped default's names a file that
+    a later commit may replace, so :func:`merge_results` compares these instead of the paths.
+    """
 
     config: PolicyEvalConfig
     agents: list[str]
     records: list[EpisodeRecord]
+    mapper_sha256: str | None = None
 
     def by_agent(self, agent: str) -> list[EpisodeRecord]:
         return [r for r in self.records if r.agent == agent]
@@ -160,11 +166,14 @@ class EvalResults:
         return np.array([v + [v[-1]] * (n - len(v)) for v in rows], dtype=np.float64)
 
     def to_json(self) -> dict[str, Any]:
-        return {
+        out = {
             "config": self.config.to_dict(),
             "agents": self.agents,
             "records": [asdict(r) for r in self.records],
         }
+        if self.mapper_sha256 is not None:
+            out["mapper_sha256"] = self.mapper_sha256
+        return out
 
     def save_json(self, path: str | Path) -> None:
         atomic_write_text(path, json.dumps(self.to_json()))
@@ -176,17 +185,31 @@ class EvalResults:
         try:
             config = PolicyEvalConfig.from_dict(data["config"])
             records = [EpisodeRecord(**r) for r in data["records"]]
-            return cls(config, list(data["agents"]), records)
+            return cls(config, list(data["agents"]), records, data.get("mapper_sha256"))
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"{path}: not the results.json of an evaluation ({exc})") from exc
 
 
 def merge_results(parts: Sequence[EvalResults]) -> EvalResults:
     """One :class:`EvalResults` of evaluations that ran the same episodes for different agents
-    (e.g. in parallel processes): their configs must agree except for ``output_dir``."""
+    (e.g. in parallel processes): their configs must agree except for ``output_dir``.
+
+    The mapper's checkpoint is compared by its bytes where every part recorded them
+    (``mapper_sha256``): the same file under two paths merges, two files under one path do not.
+    Parts without the digest (older results) must name the same path.
+    """
     if not parts:
         raise ValueError("merge_results: nothing to merge")
-    same = lambda r: {**r.config.to_dict(), "output_dir": None}  # noqa: E731
+    digests = {p.mapper_sha256 for p in parts}
+    by_bytes = None not in digests
+    if by_bytes and len(digests) > 1:
+        paths = [p.config.mapper_checkpoint for p in parts]
+        raise ValueError(
+            f"merge_results: the evaluations ran different mapper checkpoints (sha256 "
+            f"{sorted(d[:12] for d in digests if d)}, paths {paths}); evaluate them with the same file"
+        )
+    ignored = {"output_dir": None, **({"mapper_checkpoint": None} if by_bytes else {})}
+    same = lambda r: {**r.config.to_dict(), **ignored}  # noqa: E731
     agents: list[str] = []
     for i, part in enumerate(parts):
         if same(part) != same(parts[0]):
@@ -197,7 +220,7 @@ def merge_results(parts: Sequence[EvalResults]) -> EvalResults:
             raise ValueError(f"merge_results: agents {sorted(taken)} appear in two evaluations")
         agents += part.agents
     records = [r for part in parts for r in part.records]
-    return EvalResults(parts[0].config, agents, records)
+    return EvalResults(parts[0].config, agents, records, parts[0].mapper_sha256 if by_bytes else None)
 
 
 def _run_episode(
@@ -268,6 +291,7 @@ def _run_all(agents: Mapping[str, AgentFactory] | Sequence[str], cfg: PolicyEval
     from tqdm.auto import tqdm
 
     factories = resolve_agents(agents, cfg.deterministic_policies, cfg.trust_pickle)
+    digest = _mapper_sha256(cfg)  # before the episodes: the file they read
     pool_spec = ScenePoolSpec(split=cfg.split, count=cfg.scenes, first=cfg.first_scene)
     env = make_env(cfg.env_spec(), pool_spec, render_mode="rgb_array" if cfg.video_episodes else None)
     pool = env  # the outermost wrapper: it hands out the pool's scene objects
@@ -291,7 +315,14 @@ def _run_all(agents: Mapping[str, AgentFactory] | Sequence[str], cfg: PolicyEval
                     bar.update()
     finally:
         env.close()
-    return EvalResults(cfg, list(built), records)
+    return EvalResults(cfg, list(built), records, digest)
+
+
+def _mapper_sha256(cfg: PolicyEvalConfig) -> str | None:
+    """The digest of the checkpoint the evaluation's learned mapper read (None for other mappers)."""
+    if cfg.mapper != "gpocc":
+        return None
+    return sha256_of(cfg.mapper_checkpoint or DEFAULT_GPOCC_CHECKPOINT)
 
 
 def resolve_agents(

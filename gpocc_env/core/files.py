@@ -1,4 +1,4 @@
-"""Atomic file writes: a reader (or a later run) never sees a half-written file.
+"""Atomic file writes (a reader, or a later run, never sees a half-written file) and file digests.
 
 Every output goes to a temporary file in the destination's folder whose name is unique to the
 process and the call (two processes, or two threads, writing the same file never share one), then
@@ -9,11 +9,21 @@ not against power loss (no fsync: these are reproducible outputs, not a database
 
 from __future__ import annotations
 
+import hashlib
 import os
 import secrets
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+
+
+def sha256_of(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes (read in 1 MiB blocks): what a result records to name its input."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
 
 
 def temp_path_for(path: str | Path) -> Path:

@@ -14,7 +14,6 @@ both checks integrity and proves that two builds (any worker count) agree.
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import os
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from gpocc_env.core.files import sha256_of
 
 DATASET_FORMAT = "gpocc-env/occ-dataset"
 DATASET_FORMAT_VERSION = 1
@@ -36,14 +37,6 @@ class DatasetError(RuntimeError):
 
 def shard_name(index: int) -> str:
     return f"shard_{index:05d}.npz"
-
-
-def sha256_of(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def write_shard(path: Path, sequences: dict[int, dict[str, np.ndarray]]) -> str:

@@ -9,12 +9,13 @@ the region (sec:gs2occ).
 Per-ray budget (``anchors_per_ray``; None, the paper's setting, keeps all K): the model places its
 K anchors of a ray consecutively (sec:ray); ``anchors_per_ray = n`` merges each run of ``K / n`` of
 them into one Gaussian by moment matching (:func:`~perception.memory.fusion.merge_consecutive`)
-before the memory sees the frame. A model that prunes (``prune_tau > 0``) runs unpruned under a
-budget, since the merge needs each ray's anchors in order, and the merge leaves out the Gaussians
-the pruning would remove (a run with none left is dropped): the paper's pruning, then the merge. The merged Gaussian covers the stretch of the ray its parts
+before the memory sees the frame. The merged Gaussian covers the stretch of the ray its parts
 covered, so the occupancy keeps its shape while the memory, the field and every later step handle
 ``n / K`` as many Gaussians (the per-step cost of the learned mapper is dominated by them). Its
-occupancy threshold is calibrated with it (``benchmarks/embodied_calibration.py``).
+occupancy threshold is calibrated with it (``benchmarks/embodied_calibration.py``). A model that
+prunes (``prune_tau > 0``) runs unpruned under a budget, since the merge needs each ray's anchors in
+order, and the merge leaves out the Gaussians the pruning would remove (a run with none left is
+dropped): the paper's pruning, then the merge.
 
 Culling (``cull_outside_grid``, on by default; not in the paper): a frame Gaussian whose m-sigma box
 (:func:`~perception.splatting.ellipsoid.reaches_grid`) misses the scene grid grown by one voxel puts
