@@ -206,7 +206,7 @@ def merge_results(parts: Sequence[EvalResults]) -> EvalResults:
         paths = [p.config.mapper_checkpoint for p in parts]
         raise ValueError(
             f"merge_results: the evaluations ran different mapper checkpoints (sha256 "
-            f"{sorted(d[:12] for d in digests if d)}, paths {paths}); evaluate them with the same file"
+            f"{sorted(d[:12] for d in digests)}, paths {paths}); evaluate them with the same file"
         )
     ignored = {"output_dir": None, **({"mapper_checkpoint": None} if by_bytes else {})}
     same = lambda r: {**r.config.to_dict(), **ignored}  # noqa: E731
@@ -322,7 +322,7 @@ def _mapper_sha256(cfg: PolicyEvalConfig) -> str | None:
     """The digest of the checkpoint the evaluation's learned mapper read (None for other mappers)."""
     if cfg.mapper != "gpocc":
         return None
-    return sha256_of(cfg.mapper_checkpoint or DEFAULT_GPOCC_CHECKPOINT)
+    return sha256_of(cfg.mapper_checkpoint)  # type: ignore[arg-type]  # __post_init__ set the default
 
 
 def resolve_agents(

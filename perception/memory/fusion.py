@@ -138,20 +138,19 @@ def merge_consecutive(
     w = g.confidence().view(n, group)
     if keep is not None:
         w = w * keep.view(n, group).to(w.dtype)
-    weight = w.sum(1)
-    live = weight > 0 if keep is not None else None
-    safe = weight.clamp_min(torch.finfo(weight.dtype).tiny) if keep is not None else weight
+    weight = w.sum(1).clamp_min(torch.finfo(w.dtype).tiny)  # a group with nothing kept: 0 / tiny = 0
 
     def mean_of(value: Tensor) -> Tensor:  # [N, ...] -> [n, ...]
         v = value.reshape(n, group, *value.shape[1:])
         shape = (n, group) + (1,) * (v.dim() - 2)
-        return (w.view(shape) * v).sum(1) / safe.view((n,) + (1,) * (v.dim() - 2))
+        return (w.view(shape) * v).sum(1) / weight.view((n,) + (1,) * (v.dim() - 2))
 
     mean = mean_of(g.means)
     d = (g.means.view(n, group, 3) - mean.unsqueeze(1)).reshape(-1, 3)
     second = mean_of(g.covariances() + d.unsqueeze(-1) * d.unsqueeze(-2))
     opacities, semantics = mean_of(g.opacities), mean_of(g.semantics)
-    if live is not None:  # a group with nothing kept has a zero average: drop it before the eigensolve
+    if keep is not None:  # a group with nothing kept has a zero average: drop it before the eigensolve
+        live = keep.view(n, group).any(1)
         mean, second, opacities, semantics = mean[live], second[live], opacities[live], semantics[live]
     scales, rotations = covariances_to_scales_rotations(second)
     return Gaussians(means=mean, scales=scales, rotations=rotations, opacities=opacities, semantics=semantics)

@@ -44,10 +44,9 @@ class SplatConfig(StrictConfig):
     def __post_init__(self) -> None:
         if not self.radius_sigmas > 0:
             raise ValueError(f"SplatConfig.radius_sigmas must be > 0, got {self.radius_sigmas}")
-        if not isinstance(self.opacity_geometry, bool):
-            raise ValueError(f"SplatConfig.opacity_geometry must be a bool, got {self.opacity_geometry!r}")
-        if not isinstance(self.opacity_gate, bool):
-            raise ValueError(f"SplatConfig.opacity_gate must be a bool, got {self.opacity_gate!r}")
+        for name in ("opacity_geometry", "opacity_gate"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"SplatConfig.{name} must be a bool, got {getattr(self, name)!r}")
         if self.opacity_gate and self.opacity_geometry:
             raise ValueError(
                 "SplatConfig: opacity_gate and opacity_geometry are two ways of putting the opacity in "
