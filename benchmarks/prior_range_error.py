@@ -28,7 +28,7 @@ WITHIN_M = 0.16
 
 
 def val_frames(data: str, max_sequences: int, frame_stride: int) -> dict[str, torch.Tensor]:
-    """``images [N, 3, H, W]``, ``depth [N, H, W]`` z-depth (m), ``intrinsics [N, 3, 3]`` of the chosen frames."""
+    """``images [N, 3, H, W]``, ``depth [N, H, W]`` z-depth (m), ``intrinsics [N, 3, 3]``, ``cam_to_world [N, 4, 4]``."""
     ds = PriorFrameDataset(data)
     sequences = ds.index.sequences[:max_sequences]
     chosen = [i for i, (s, f) in enumerate(ds.items) if s in sequences and f % frame_stride == 0]
@@ -47,7 +47,9 @@ def range_errors(checkpoint: str, frames: dict[str, torch.Tensor], batch: int = 
     with torch.inference_mode():
         for i in range(0, len(frames["images"]), batch):
             images, k = frames["images"][i : i + batch], frames["intrinsics"][i : i + batch]
-            predicted = prior(images, k).depth  # [b, 1, H/4, W/4] range, metres
+            pose = {"cam_to_world": frames["cam_to_world"][i : i + batch]} if prior.uses_pose else {}
+            # the prior's own prediction (a sensor-depth prior's backbone head, not the measurement)
+            predicted = prior(images, k, **pose).predicted_depth  # [b, 1, H/4, W/4] range, metres
             target, valid = downsample_depth_to_range(frames["depth"][i : i + batch].float(), k.float())
             errors.append((predicted - target).abs()[valid])
     return torch.cat(errors)

@@ -138,11 +138,11 @@ class FrameDataset(ClipDataset):
         super().__init__(root, clip_length=1)
 
 
-PRIOR_KEYS: tuple[str, ...] = ("rgb", "depth", "intrinsics")
+PRIOR_KEYS: tuple[str, ...] = ("rgb", "depth", "intrinsics", "cam_to_world")
 
 
 class PriorFrameDataset(Dataset):
-    """:class:`FrameDataset`'s frames, in the same order, with only ``images``, ``depth`` and ``intrinsics``.
+    """:class:`FrameDataset`'s frames, in the same order, with only ``images``, ``depth``, ``intrinsics``, ``cam_to_world``.
 
     Stage 0 draws its frames at random over the whole set, and decoding a whole sequence for every
     drawn frame (the small LRU cache rarely hits) dominated its step. Here each sequence's RGB-D is
@@ -158,7 +158,10 @@ class PriorFrameDataset(Dataset):
 
     def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
         sequence, frame = self.items[i]
-        return rgbd_to_tensors(self.index.load(sequence, PRIOR_KEYS), slice(frame, frame + 1))
+        arrays = self.index.load(sequence, PRIOR_KEYS)
+        item = rgbd_to_tensors(arrays, slice(frame, frame + 1))
+        item["cam_to_world"] = torch.from_numpy(arrays["cam_to_world"][frame : frame + 1].copy())  # [1, 4, 4]
+        return item
 
 
 class SequenceDataset(Dataset):

@@ -14,7 +14,7 @@ import torch
 from torch import Tensor
 
 from gpocc_env.core.config import StrictConfig
-from perception.losses.depth import depth_huber_loss
+from perception.losses.depth import DEPTH_LOSS_FORMS, DepthLossForm, depth_huber_loss
 from perception.losses.focal import IGNORE_INDEX, focal_loss
 from perception.losses.lovasz import lovasz_softmax
 from perception.losses.opacity import SPARSITY_FORMS, SparsityForm
@@ -53,6 +53,8 @@ class LossConfig(StrictConfig):
         class_weights: 12 per-class focal weights (e.g. from
             :func:`~perception.losses.focal.class_weights_from_frequencies`), or None for uniform.
         huber_delta: Huber threshold, metres.
+        depth_loss: Form of the depth term: ``"huber"`` (the paper's) or ``"log_l1"`` (L1 of the log
+            range; our addition, ``perception/losses/depth.py``).
     """
 
     focal_weight: float = 1.0
@@ -68,6 +70,7 @@ class LossConfig(StrictConfig):
     focal_gamma: float = 2.0
     class_weights: tuple[float, ...] | None = None
     huber_delta: float = 1.0
+    depth_loss: DepthLossForm = "huber"
 
     def __post_init__(self) -> None:
         for f in dataclasses.fields(self):
@@ -81,6 +84,10 @@ class LossConfig(StrictConfig):
             raise ValueError(f"LossConfig.focal_alpha must be in (0, 1], got {self.focal_alpha}")
         if self.focal_gamma < 0:
             raise ValueError(f"LossConfig.focal_gamma must be >= 0, got {self.focal_gamma}")
+        if self.depth_loss not in DEPTH_LOSS_FORMS:
+            raise ValueError(
+                f"LossConfig.depth_loss must be one of {DEPTH_LOSS_FORMS}, got {self.depth_loss!r}"
+            )
         if not self.huber_delta > 0:
             raise ValueError(f"LossConfig.huber_delta must be > 0, got {self.huber_delta}")
         if self.class_weights is not None:
@@ -138,7 +145,9 @@ def total_loss(
     if gt_depth is not None:
         if pred_depth is None or intrinsics is None:
             raise ValueError("total_loss: gt_depth needs pred_depth and intrinsics too")
-        terms["depth"] = depth_huber_loss(pred_depth, gt_depth, intrinsics, config.huber_delta)
+        terms["depth"] = depth_huber_loss(
+            pred_depth, gt_depth, intrinsics, config.huber_delta, form=config.depth_loss
+        )
     else:
         terms["depth"] = probs.sum() * 0.0
     weights = {

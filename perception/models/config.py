@@ -18,13 +18,13 @@ from gpocc_env.core.config import StrictConfig, coerce_value, field_types
 from perception.gaussians import DEFAULT_PRUNE_TAU
 from perception.splatting import SplatConfig
 
-PriorKind = Literal["builtin", "depth_anything", "sensor_depth"]
+PriorKind = Literal["builtin", "depth_anything", "sensor_depth", "mono_depth"]
 FusionMode = Literal["none", "temporal", "multiview"]
 DepthReduce = Literal["min", "median"]
 PresetName = Literal["gpocc", "gpocc_fusion", "gpocc_pp", "gpocc_no_ray_sampling"]
 
 PRESETS: tuple[str, ...] = ("gpocc", "gpocc_fusion", "gpocc_pp", "gpocc_no_ray_sampling")
-_PRIOR_KINDS: tuple[str, ...] = ("builtin", "depth_anything", "sensor_depth")
+_PRIOR_KINDS: tuple[str, ...] = ("builtin", "depth_anything", "sensor_depth", "mono_depth")
 _FUSION_MODES: tuple[str, ...] = ("none", "temporal", "multiview")
 _DEPTH_REDUCE: tuple[str, ...] = ("min", "median")
 
@@ -36,10 +36,13 @@ class GPOccConfig(StrictConfig):
     Attributes:
         prior: Geometry prior (paper's GP): the small built-in backbone trained with the model,
             Depth-Anything-V2 through ``transformers`` (needs ``depth_anything_path``), or the
-            built-in backbone whose depth is replaced by sensor depth (RGB-D input).
+            built-in backbone whose depth is replaced by sensor depth (RGB-D input), or the built-in
+            backbone's features with the range of its own monocular depth network
+            (``"mono_depth"``, ``perception/priors/mono_depth.py``: RGB input and the pose's gravity).
         depth_anything_path: Local folder of a ``DepthAnythingForDepthEstimation`` checkpoint.
         sensor_depth_reduce: How a 4 x 4 block of valid sensor z-depths becomes one 1/4-resolution
             depth ("median" is robust to edge pixels, "min" keeps the nearest surface).
+        mono_depth_widths: Stage widths (1/2 ... 1/32) of the ``"mono_depth"`` prior's depth network.
         feature_dim: Channels C of F^(1/4), the fused tokens and the anchor queries.
         backbone_widths: Channels of the built-in backbone's stages at 1/2, 1/4, 1/8, 1/16.
         num_anchors: K, anchors per 1/4-resolution ray (sec:ray; 1 = the "without volumetric ray
@@ -78,6 +81,7 @@ class GPOccConfig(StrictConfig):
     prior: PriorKind = "builtin"
     depth_anything_path: str | None = None
     sensor_depth_reduce: DepthReduce = "median"
+    mono_depth_widths: tuple[int, int, int, int, int] = (32, 48, 96, 128, 192)
     feature_dim: int = 64
     backbone_widths: tuple[int, int, int, int] = (24, 48, 96, 128)
     num_anchors: int = 16
@@ -102,6 +106,7 @@ class GPOccConfig(StrictConfig):
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "backbone_widths", tuple(int(w) for w in self.backbone_widths))
+        object.__setattr__(self, "mono_depth_widths", tuple(int(w) for w in self.mono_depth_widths))
         if self.prior not in _PRIOR_KINDS:
             raise ValueError(f"GPOccConfig.prior must be one of {_PRIOR_KINDS}, got {self.prior!r}")
         if self.fusion not in _FUSION_MODES:
@@ -117,6 +122,10 @@ class GPOccConfig(StrictConfig):
         if len(self.backbone_widths) != 4 or min(self.backbone_widths) <= 0:
             raise ValueError(
                 f"GPOccConfig.backbone_widths must be 4 positive ints, got {self.backbone_widths}"
+            )
+        if len(self.mono_depth_widths) != 5 or min(self.mono_depth_widths) <= 0:
+            raise ValueError(
+                f"GPOccConfig.mono_depth_widths must be 5 positive ints, got {self.mono_depth_widths}"
             )
         for name in (
             "feature_dim",

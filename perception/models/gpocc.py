@@ -39,6 +39,8 @@ from perception.priors.rays import camera_rays, scale_intrinsics
 from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.splatting import gaussians_to_occupancy
 
+_DEPTH_NET_PREFIX = "prior.depth_net."  # perception.priors.mono_depth.MonoDepthPrior.depth_net
+
 
 @dataclass
 class GPOccOutput:
@@ -234,18 +236,26 @@ class GPOccModel(nn.Module):
                 "GPOccModel.warm_start: the source has weights this model lacks "
                 f"({result.unexpected_keys[:3]}...): start from a model without those modules"
             )
+        # A "mono_depth" prior's depth network may be absent (an RGB-D or built-in model's backbone
+        # under a new depth network): it keeps its initial weights, which stage 0 then trains.
+        missing = [key for key in result.missing_keys if not key.startswith(_DEPTH_NET_PREFIX)]
+        depth_net = {key for key in self.state_dict() if key.startswith(_DEPTH_NET_PREFIX)}
+        if depth_net & set(result.missing_keys) not in (set(), depth_net):
+            raise ValueError(f"GPOccModel.warm_start: the source has only part of {_DEPTH_NET_PREFIX}*")
         # each of this model's keys -> its top-level module ("fusion.cam_mlp.0.weight" -> "fusion")
         module_of = {key: key.split(".", 1)[0] for key in self.state_dict()}
-        fresh = sorted({module_of[key] for key in result.missing_keys})
+        fresh = sorted({module_of[key] for key in missing})
         whole = {key for key, module in module_of.items() if module in fresh}
-        if not set(fresh) <= optional.keys() or set(result.missing_keys) != whole:
-            absent = [key for key in result.missing_keys if module_of[key] not in optional]
+        if not set(fresh) <= optional.keys() or set(missing) != whole:
+            absent = [key for key in missing if module_of[key] not in optional]
             raise ValueError(
                 "GPOccModel.warm_start: the source lacks weights that are not a whole optional module "
-                f"({(absent or result.missing_keys)[:3]}...); only {sorted(optional)} may be absent"
+                f"({(absent or missing)[:3]}...); only {sorted(optional)} and {_DEPTH_NET_PREFIX}* may be absent"
             )
         for name in fresh:
             optional[name].start_as_identity_()
+        if len(missing) != len(result.missing_keys):
+            fresh.append(_DEPTH_NET_PREFIX.rstrip("."))
         return fresh
 
     # --- internals ------------------------------------------------------------------------------
@@ -303,8 +313,9 @@ class GPOccModel(nn.Module):
         k = intrinsics.to(images.dtype)
         h4, w4 = images.shape[-2] // 4, images.shape[-1] // 4
         rays = camera_rays(scale_intrinsics(k, 0.25), h4, w4)  # [B, T, h, w, 3] camera
+        pose = {"cam_to_world": cam_to_world.flatten(0, 1)} if self.prior.uses_pose else {}
         if self.backbone_geometry is None:
-            out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth)
+            out = self.prior(images.flatten(0, 1), k.flatten(0, 1), flat_depth, **pose)
         else:  # the measured range (0 where none), as the sensor prior reduces it
             rng, valid = downsample_depth_to_range(
                 flat_depth.to(images.dtype), k.flatten(0, 1), 4, self.config.sensor_depth_reduce

@@ -1,4 +1,4 @@
-"""Geometry priors (the paper's GP, sec:ray): built-in CNN, Depth-Anything-V2, sensor depth."""
+"""Geometry priors (the paper's GP, sec:ray): built-in CNN, its monocular depth network, Depth-Anything-V2, sensor depth."""
 
 from __future__ import annotations
 
@@ -6,12 +6,15 @@ from typing import TYPE_CHECKING
 
 from perception.priors.base import DepthHead, GeometryPrior, PriorOutput
 from perception.priors.builtin import BuiltinPrior
+from perception.priors.mono_depth import MonoDepthNet, MonoDepthPrior
 from perception.priors.sensor_depth import SensorDepthPrior, downsample_depth_to_range
 
 __all__ = [
     "BuiltinPrior",
     "DepthHead",
     "GeometryPrior",
+    "MonoDepthNet",
+    "MonoDepthPrior",
     "PriorOutput",
     "SensorDepthPrior",
     "build_prior",
@@ -30,6 +33,10 @@ def build_prior(config: GPOccConfig) -> GeometryPrior:
     if config.prior == "sensor_depth":
         return SensorDepthPrior(
             config.backbone_widths, config.feature_dim, config.d_max, config.sensor_depth_reduce
+        )
+    if config.prior == "mono_depth":
+        return MonoDepthPrior(
+            config.backbone_widths, config.feature_dim, config.d_max, config.mono_depth_widths
         )
     if config.prior == "depth_anything":
         from perception.priors.depth_anything import DepthAnythingPrior  # optional extra: import lazily

@@ -32,6 +32,7 @@ _FIELDS_ADDED_SINCE_FIRST_STATE: tuple[str, ...] = (
     "semantic_steps",
     "semantic_batch_size",
     "semantic_lr",
+    "prior_data_dirs",
 )
 
 
@@ -49,6 +50,9 @@ class OccupancyTrainConfig(StrictConfig):
             (``GPOccModel.warm_start``).
         prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth Huber loss (frames,
             ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
+        prior_data_dirs: More data set folders whose frames stage 0 draws from beside ``data_dir``'s
+            (the depth loss needs no occupancy, so a depth network can learn from more rooms than
+            the occupancy stages train on); () = ``data_dir`` only.
         prior_batch_size: Frames per process and stage-0 step.
         prior_lr: Peak learning rate of stage 0 (None = ``lr``).
         freeze_prior: Keep the geometry prior's weights fixed in the occupancy stages (the stage-0
@@ -99,6 +103,7 @@ class OccupancyTrainConfig(StrictConfig):
     model_overrides: dict[str, Any] | None = None
     init_checkpoint: str | None = None
     prior_steps: int = 0
+    prior_data_dirs: tuple[str, ...] = ()
     prior_batch_size: int = 8
     prior_lr: float | None = None
     freeze_prior: bool = False
@@ -129,6 +134,11 @@ class OccupancyTrainConfig(StrictConfig):
     def __post_init__(self) -> None:
         object.__setattr__(self, "data_dir", str(self.data_dir))
         object.__setattr__(self, "out_dir", str(self.out_dir))
+        object.__setattr__(self, "prior_data_dirs", tuple(str(d) for d in self.prior_data_dirs))
+        if self.prior_data_dirs and not self.prior_steps:
+            raise ValueError(
+                "OccupancyTrainConfig.prior_data_dirs needs prior_steps > 0 (only stage 0 reads them)"
+            )
         if self.preset not in PRESETS:
             raise ValueError(f"OccupancyTrainConfig.preset must be one of {PRESETS}, got {self.preset!r}")
         for name in (
@@ -221,6 +231,7 @@ class OccupancyTrainConfig(StrictConfig):
     def to_dict(self) -> dict[str, Any]:
         d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
         d["loss"] = dataclasses.asdict(self.loss)
+        d["prior_data_dirs"] = list(self.prior_data_dirs)
         if d["loss"]["class_weights"] is not None:
             d["loss"]["class_weights"] = list(d["loss"]["class_weights"])
         d["model_overrides"] = None if self.model_overrides is None else dict(self.model_overrides)

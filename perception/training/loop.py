@@ -35,6 +35,7 @@ from typing import Any
 import torch
 from torch import Tensor, nn
 from torch.nn.parallel import DistributedDataParallel
+from torch.utils.data import ConcatDataset
 from tqdm import tqdm
 
 from perception.checkpoints import load_checkpoint, save_checkpoint
@@ -86,7 +87,12 @@ class Trainer:
                 ) from exc
             self.fresh_modules = fresh
             if fresh:
-                logger.info("%s lacks %s: they start as identities", config.init_checkpoint, fresh)
+                logger.info(
+                    "%s lacks %s: they start fresh (fusion, offsets, geometry as identities; a depth "
+                    "network at its initial weights)",
+                    config.init_checkpoint,
+                    fresh,
+                )
             self.inherited_rule = dict(init.mapper_defaults)
             if self.inherited_rule:
                 logger.info(
@@ -127,7 +133,8 @@ class Trainer:
         if config.semantic_steps:  # the same frames (with their class images), in their own order
             self.datasets["semantic"] = self.datasets["monocular"]
         if config.prior_steps:  # the monocular frames, same order, RGB-D only and kept in memory
-            self.datasets["prior"] = PriorFrameDataset(config.data_dir)
+            frames = [PriorFrameDataset(d) for d in (config.data_dir, *config.prior_data_dirs)]
+            self.datasets["prior"] = frames[0] if len(frames) == 1 else ConcatDataset(frames)
         if config.temporal_steps:
             self.datasets["temporal"] = ClipDataset(config.data_dir, clip_length=config.clip_length, stride=1)
         self.writer = self._writer() if self.dist.is_main else None
@@ -142,7 +149,7 @@ class Trainer:
         """
         scale, fresh_scale = self.config.prior_lr_scale, self.config.fresh_lr_scale
         fresh = (
-            {id(p) for name in self.fresh_modules for p in getattr(self.model, name).parameters()}
+            {id(p) for name in self.fresh_modules for p in self.model.get_submodule(name).parameters()}
             if fresh_scale != 1
             else set()
         )
@@ -150,7 +157,7 @@ class Trainer:
         rest = [p for p in self.trainable if id(p) not in prior and id(p) not in fresh]
         groups, scales = [{"params": rest}], [1.0]
         if prior:
-            groups.append({"params": [p for p in self.trainable if id(p) in prior]})
+            groups.append({"params": [p for p in self.trainable if id(p) in prior and id(p) not in fresh]})
             scales.append(scale)
         if fresh:  # last, so that a state of the two groups above still resumes without it
             groups.append({"params": [p for p in self.trainable if id(p) in fresh]})

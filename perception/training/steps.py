@@ -151,9 +151,13 @@ class PriorStep(nn.Module):
     def forward(self, batch: dict[str, Tensor]) -> tuple[Tensor, dict[str, Tensor]]:
         images, intrinsics = batch["images"], batch["intrinsics"]  # [B, T, 3, H, W]; [B, T, 3, 3] pixels
         b, t = images.shape[:2]
-        pred = self.prior(images.flatten(0, 1), intrinsics.flatten(0, 1)).predicted_depth  # [B*T, 1, h, w]
+        pose = {"cam_to_world": batch["cam_to_world"].flatten(0, 1)} if self.prior.uses_pose else {}
+        pred = self.prior(
+            images.flatten(0, 1), intrinsics.flatten(0, 1), **pose
+        ).predicted_depth  # [B*T, 1, h, w]
+        c = self.loss_config
         loss = depth_huber_loss(
-            pred.view(b, t, *pred.shape[-2:]), batch["depth"], intrinsics, self.loss_config.huber_delta
+            pred.view(b, t, *pred.shape[-2:]), batch["depth"], intrinsics, c.huber_delta, form=c.depth_loss
         )  # batch["depth"]: [B, T, H, W] z-depth, metres
         return loss, {"total": loss.detach(), "depth": loss.detach()}
 
@@ -185,7 +189,7 @@ class SemanticStep(nn.Module):
         )  # [B, T, h, w, K, C-1]; [B, T, h, w] range, metres
         pixel = pixel_semantic_loss(logits.flatten(0, 1), batch["labels"].flatten(0, 1))
         c = self.loss_config
-        depth = depth_huber_loss(pred, batch["depth"], batch["intrinsics"], c.huber_delta)
+        depth = depth_huber_loss(pred, batch["depth"], batch["intrinsics"], c.huber_delta, form=c.depth_loss)
         loss = pixel + c.depth_weight * depth
         return loss, {"total": loss.detach(), "pixel_semantics": pixel.detach(), "depth": depth.detach()}
 
@@ -193,7 +197,9 @@ class SemanticStep(nn.Module):
 def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
     """Mirror the frames where ``flip`` ([B] bool) is set: image and depth left-right, ``cx -> W - cx``.
 
-    A mirrored frame is a valid frame of the mirrored scene, so the depth target stays exact.
+    A mirrored frame is a valid frame of the mirrored scene, so the depth target stays exact. A
+    ``cam_to_world`` gets its camera x axis negated, so that every pixel's ray keeps its world
+    direction (the mirrored frame seen by a left-handed camera in the same world).
     """
 
     def mirrored(x: Tensor) -> Tensor:  # [B, ...] -> same, the flagged items flipped along the last axis
@@ -208,4 +214,8 @@ def mirror_frames(batch: dict[str, Tensor], flip: Tensor) -> dict[str, Tensor]:
     k = batch["intrinsics"].clone()
     k[flip, :, 0, 2] = width - k[flip, :, 0, 2]
     out["intrinsics"] = k
+    if "cam_to_world" in batch:
+        c2w = batch["cam_to_world"].clone()  # [B, T, 4, 4]
+        c2w[flip, :, :3, 0] = -c2w[flip, :, :3, 0]
+        out["cam_to_world"] = c2w
     return out

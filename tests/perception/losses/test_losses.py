@@ -14,9 +14,11 @@ from perception.losses import (
     sem_scal_loss,
     total_loss,
 )
+from perception.losses.depth import depth_log_l1_reference
 from perception.losses.focal import focal_loss_reference
 from perception.losses.lovasz import lovasz_softmax_reference
 from perception.losses.scal import geo_scal_loss_reference, sem_scal_loss_reference
+from perception.priors.sensor_depth import downsample_depth_to_range
 
 
 def _random_case(p: int = 40, c: int = 12, seed: int = 0, ignore: bool = True):
@@ -145,3 +147,36 @@ def test_depth_loss_converts_z_depth_to_range():
         (1, 1, 4, 4), 2.0, dtype=torch.float64
     )  # a z-depth mistaken for range is penalised
     assert float(depth_huber_loss(z_as_range, z, K)) > 0.01
+
+
+def test_log_l1_depth_loss_matches_the_loop_reference_forward_and_backward():
+    gen = torch.Generator().manual_seed(3)
+    K = torch.tensor(CameraIntrinsics.from_hfov(80.0, 16, 16).matrix, dtype=torch.float64).expand(2, 2, 3, 3)
+    z = 0.5 + 4 * torch.rand(2, 2, 16, 16, generator=gen, dtype=torch.float64)
+    z[torch.rand(z.shape, generator=gen) < 0.2] = 0.0
+    z[0, 0, :4, :4] = 0.0  # a cell with no return
+    pred = (0.02 + 5 * torch.rand(2, 2, 4, 4, generator=gen, dtype=torch.float64)).requires_grad_()
+    pred_ref = pred.detach().clone().requires_grad_()
+    fast = depth_huber_loss(pred, z, K, form="log_l1")
+    slow = depth_log_l1_reference(pred_ref, z, K)
+    torch.testing.assert_close(fast, slow, rtol=1e-10, atol=1e-12)
+    fast.backward()
+    slow.backward()
+    torch.testing.assert_close(pred.grad, pred_ref.grad, rtol=1e-10, atol=1e-12)
+    # relative: the same 10 % error costs the same at 1 m and at 4 m
+    near, far = torch.full((1, 1, 16, 16), 1.0), torch.full((1, 1, 16, 16), 4.0)
+    k1 = K[:1, :1].float()
+    r_near, _ = downsample_depth_to_range(near[0], k1[0])
+    r_far, _ = downsample_depth_to_range(far[0], k1[0])
+    a = depth_huber_loss(1.1 * r_near[None, :, 0], near, k1, form="log_l1")
+    b = depth_huber_loss(1.1 * r_far[None, :, 0], far, k1, form="log_l1")
+    assert float(a) == pytest.approx(float(b), rel=1e-5) and float(a) == pytest.approx(0.0953, abs=1e-3)
+
+
+def test_depth_loss_form_is_checked():
+    with pytest.raises(ValueError, match="depth_loss must be one of"):
+        LossConfig(depth_loss="l2")
+    with pytest.raises(ValueError, match="form must be one of"):
+        depth_huber_loss(
+            torch.ones(1, 1, 2, 2), torch.ones(1, 1, 8, 8), torch.eye(3).expand(1, 1, 3, 3), form="l2"
+        )

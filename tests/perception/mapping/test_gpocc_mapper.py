@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -79,6 +81,19 @@ def test_mapper_resizes_frames_and_uses_sensor_depth(tmp_path):
     pose = _frames(0, size=48, cameras=1)[0].cam_to_world
     z = (means_cam - pose[:3, 3]) @ pose[:3, :3][:, 2]
     assert float(z.min()) > 1.5 - 1e-3  # anchors start at the measured z-depth 1.5 and extend behind it
+
+
+def test_mapper_runs_a_mono_depth_model_on_rgb_and_the_pose(tmp_path):
+    mapper = _mapper(tmp_path, "gpocc", prior="mono_depth", mono_depth_widths=(8, 8, 16, 16, 16))
+    mapper.reset(SCENE)
+    frames = _frames(0, cameras=1)
+    deep = [dataclasses.replace(f, depth=np.full_like(f.depth, 50.0)) for f in frames]
+    mapper.update(frames)
+    means = mapper.memory.gaussians.means.clone()
+    assert len(means) > 0
+    mapper.reset(SCENE)
+    mapper.update(deep)  # its depth comes from the image: the sensor's does not move a Gaussian
+    torch.testing.assert_close(mapper.memory.gaussians.means, means)
 
 
 def test_factory_builds_the_gpocc_mapper(tmp_path):

@@ -15,6 +15,7 @@ from perception.data import FrameDataset
 from perception.losses import LossConfig
 from perception.losses.opacity import opacity_sparsity
 from perception.models import GPOccModel, preset
+from perception.priors.rays import camera_rays
 from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.splatting import SplatConfig
 from perception.training import OccupancyTrainConfig, Trainer, TrainStateError, train
@@ -535,3 +536,61 @@ def test_semantic_stage_has_its_own_peak_lr(tiny_train_data, tmp_path):
     assert trainer.train_step()["lr"] == pytest.approx(5e-3)  # the semantic stage's first step
     trainer.train_step()
     assert trainer.train_step()["lr"] == pytest.approx(c.lr)  # the monocular stage's own peak
+
+
+def test_mirrored_frames_keep_every_ray_s_world_direction(tiny_train_data):
+    batch = _collate([FrameDataset(tiny_train_data)[0]], torch.device("cpu"))
+    mirrored = mirror_frames(batch, torch.tensor([True]))
+    h, w = batch["images"].shape[-2:]
+    rays = camera_rays(batch["intrinsics"][0, 0], h, w)  # [H, W, 3] camera
+    rays_m = camera_rays(mirrored["intrinsics"][0, 0], h, w)
+    world = rays @ batch["cam_to_world"][0, 0, :3, :3].T
+    world_m = rays_m @ mirrored["cam_to_world"][0, 0, :3, :3].T
+    # mirrored pixel (v, W-1-u) looks along the original pixel (v, u)'s world ray
+    torch.testing.assert_close(world_m.flip(1), world, rtol=1e-5, atol=1e-6)
+    torch.testing.assert_close(mirrored["cam_to_world"][..., :3, 3], batch["cam_to_world"][..., :3, 3])
+
+
+def test_prior_stage_reads_the_extra_data_sets_and_trains_only_a_mono_depth_net(tiny_train_data, tmp_path):
+    config = _config(
+        tiny_train_data,
+        tmp_path,
+        model_overrides={**TINY_MODEL, "prior": "mono_depth", "mono_depth_widths": (8, 8, 16, 16, 16)},
+        prior_steps=3,
+        prior_batch_size=2,
+        monocular_steps=0,
+        prior_data_dirs=(str(tiny_train_data),),
+        loss=LossConfig(depth_loss="log_l1"),
+    )
+    trainer = Trainer(config)
+    assert len(trainer.datasets["prior"]) == 2 * len(FrameDataset(tiny_train_data))
+    before = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    trainer.run()
+    changed = {k for k, v in trainer.model.state_dict().items() if not torch.equal(v, before[k])}
+    assert changed and all(k.startswith("prior.depth_net.") for k in changed), sorted(changed)[:5]
+    assert OccupancyTrainConfig.from_dict(config.to_dict()).to_dict() == config.to_dict()
+    with pytest.raises(ValueError, match="prior_data_dirs needs prior_steps > 0"):
+        _config(tiny_train_data, tmp_path, prior_data_dirs=(str(tiny_train_data),))
+
+
+def test_a_mono_depth_model_warm_starts_from_a_sensor_depth_one_and_trains(tiny_train_data, tmp_path):
+    source = GPOccModel(preset("gpocc_pp", prior="sensor_depth", **TINY_MODEL))
+    save_checkpoint(tmp_path / "rgbd.pt", source)
+    overrides = {**TINY_MODEL, "prior": "mono_depth", "mono_depth_widths": (8, 8, 16, 16, 16)}
+    trainer = Trainer(
+        _config(
+            tiny_train_data,
+            tmp_path / "run",
+            model_overrides=overrides,
+            init_checkpoint=str(tmp_path / "rgbd.pt"),
+            monocular_steps=2,
+            prior_lr_scale=0.5,
+            fresh_lr_scale=3.0,
+        )
+    )
+    assert trainer.fresh_modules == ["prior.depth_net"]
+    before = {k: v.clone() for k, v in trainer.model.state_dict().items()}
+    trainer.run()
+    changed = {k for k, v in trainer.model.state_dict().items() if not torch.equal(v, before[k])}
+    assert any(k.startswith("prior.depth_net.") for k in changed)  # the depth term trains it
+    assert any(k.startswith("gaussian_head.") for k in changed)

@@ -1,0 +1,197 @@
+"""A monocular depth network beside the built-in backbone: the RGB prior with its own depth model.
+
+The paper's RGB priors are large pretrained depth models (Depth-Anything-V2, VGGT; sec:ray) whose
+depth the occupancy objective does not move. The built-in prior shares one small backbone between
+the features and the depth, and the occupancy stages pull that depth away from the surfaces
+(``benchmarks/results/perception.md``: its range error, 0.22-0.28 m, is the RGB model's first
+limit). :class:`MonoDepthPrior` separates the two roles the way the sensor-depth prior does:
+
+- the features come from the built-in backbone (the same weights as the RGB-D model, so its heads
+  start trained);
+- the range ``d`` comes from :class:`MonoDepthNet`, a U-Net that sees the image, the unit camera
+  ray of every pixel (so a wider or narrower lens is not read as a larger or smaller room), the
+  ray's world-up component (the camera's pitch and roll from gravity, which a robot has from its
+  IMU), the camera's height above the floor and the horizontal distance at which each ray would
+  meet the floor plane (the world frame has z up and the floor at z = 0, docs/architecture.md, as
+  the local grid and the geometry features already assume; a robot knows its camera's mounting
+  height). Not the yaw. Our addition, not the paper's.
+- the network predicts the *horizontal* distance ``rho`` of the surface, and the range is
+  ``d = rho / sqrt(1 - u^2)`` (``u`` the ray's world-up component): on the floor ``rho`` is the
+  floor channel itself, and on a vertical surface (walls, the sides of furniture: most of a room)
+  it is constant up the image column, so the network carries the distance of a wall's foot up the
+  wall instead of learning a different range for every row.
+
+The heads see ``d`` detached: only the depth loss trains the depth network (stage 0, and the depth
+term of the occupancy stages), as a pretrained depth model would be trained on depth alone.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from perception.priors.base import PriorOutput
+from perception.priors.builtin import BuiltinPrior, ConvNormAct, ResidualBlock
+from perception.priors.rays import camera_rays, scale_intrinsics
+
+#: Input channels of :class:`MonoDepthNet`: normalised RGB, unit camera ray, the ray's world-up
+#: component, the camera height, the floor's horizontal distance along the ray (:func:`mono_depth_inputs`).
+MONO_DEPTH_INPUTS = 9
+_HEIGHT_SCALE_M = 1.5  # a typical camera height: the height channel is about 1
+_HORIZON = 1e-3  # rays with a world-up component above -_HORIZON never meet the floor
+_MIN_HORIZONTAL = 0.1  # the horizontal part of a unit ray is clamped here (rays within 6 deg of vertical)
+
+
+def horizontal_norm(up: Tensor) -> Tensor:  # [...] world-up component of unit rays -> [...] in [0.1, 1]
+    """``sqrt(1 - u^2)``: the length of a unit ray's horizontal part (range = horizontal distance / it)."""
+    return (1.0 - up * up).clamp(min=_MIN_HORIZONTAL**2).sqrt()
+
+
+class MonoDepthNet(nn.Module):
+    """U-Net ``[B, 9, H, W]`` -> a distance ``[B, 1, H/4, W/4]`` in (0, d_max) (the prior's horizontal one).
+
+    Encoder stages at 1/2 ... 1/32 (a strided 3 x 3 convolution, then residual blocks), decoder back
+    to 1/4 with the encoder's stage of the same resolution added (skip connections), so the range
+    keeps the edges of the 1/4 grid while the deepest stage sees the whole 128 x 128 image.
+
+    Args:
+        widths: Channels of the stages at 1/2, 1/4, 1/8, 1/16, 1/32.
+        d_max: Bound of the range, metres (``d = d_max * sigmoid``, as ``DepthHead``).
+        initial_depth: Range of the untrained network, metres.
+    """
+
+    def __init__(
+        self, widths: tuple[int, ...], d_max: float, initial_depth: float = 2.5, blocks: int = 1
+    ) -> None:
+        super().__init__()
+        if len(widths) != 5:
+            raise ValueError(f"MonoDepthNet: widths must be 5 stage widths, got {widths}")
+        self.d_max = float(d_max)
+        w = [int(x) for x in widths]
+        self.encoder = nn.ModuleList(
+            [nn.Sequential(ConvNormAct(MONO_DEPTH_INPUTS, w[0], 2), ConvNormAct(w[0], w[0]))]
+        )
+        for i in range(1, 5):
+            self.encoder.append(
+                nn.Sequential(ConvNormAct(w[i - 1], w[i], 2), *[ResidualBlock(w[i]) for _ in range(blocks)])
+            )
+        # decoder: 1/32 -> 1/16 -> 1/8 -> 1/4, each an upsample, a 1 x 1 to the skip's width, the skip added
+        self.reduce = nn.ModuleList([nn.Conv2d(w[i + 1], w[i], 1) for i in (3, 2, 1)])
+        self.refine = nn.ModuleList(
+            [nn.Sequential(ConvNormAct(w[i], w[i]), ResidualBlock(w[i])) for i in (3, 2, 1)]
+        )
+        self.head = nn.Sequential(ConvNormAct(w[1], w[1]), nn.Conv2d(w[1], 1, 1))
+        p = min(max(initial_depth / self.d_max, 1e-3), 1 - 1e-3)
+        nn.init.constant_(self.head[-1].bias, math.log(p / (1 - p)))
+
+    def forward(self, x: Tensor) -> Tensor:  # [B, 9, H, W] -> [B, 1, H/4, W/4] metres
+        skips = []
+        for stage in self.encoder:
+            x = stage(x)
+            skips.append(x)
+        x = skips[-1]
+        for reduce, refine, skip in zip(
+            self.reduce, self.refine, (skips[3], skips[2], skips[1]), strict=True
+        ):
+            x = refine(
+                skip + F.interpolate(reduce(x), size=skip.shape[-2:], mode="bilinear", align_corners=False)
+            )
+        return self.d_max * torch.sigmoid(self.head(x))
+
+
+def mono_depth_inputs(
+    images: Tensor,  # [B, 3, H, W] normalised RGB
+    intrinsics: Tensor,  # [B, 3, 3] pixels, full resolution
+    cam_to_world: Tensor,  # [B, 4, 4] OpenCV camera to world (z up, floor at z = 0)
+    d_max: float,
+) -> Tensor:  # -> [B, 9, H, W]
+    """The network's input channels.
+
+    The image (3), the unit camera ray of every pixel (3), the ray's world-up component ``u`` (1),
+    the camera height ``z_c / 1.5 m`` (1) and the horizontal distance ``z_c sqrt(1 - u^2) / -u``
+    at which the ray meets the floor, as a fraction of ``d_max`` (1 where the ray does not go down
+    to the floor within ``d_max``).
+    """
+    h, w = images.shape[-2:]
+    dt = images.dtype
+    rays = camera_rays(intrinsics.to(dt), h, w)  # [B, H, W, 3] camera
+    up = torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(dt), rays)  # [B, H, W] world z of the ray
+    height = cam_to_world[:, 2, 3].to(dt).view(-1, 1, 1).expand_as(up)  # [B, H, W] metres
+    floor = torch.where(
+        up < -_HORIZON, height * horizontal_norm(up) / (-up).clamp(min=_HORIZON), torch.full_like(up, d_max)
+    )
+    floor = floor.clamp(0.0, d_max) / d_max
+    return torch.cat(
+        [
+            images,
+            rays.permute(0, 3, 1, 2),
+            up.unsqueeze(1),
+            (height / _HEIGHT_SCALE_M).unsqueeze(1),
+            floor.unsqueeze(1),
+        ],
+        dim=1,
+    )
+
+
+class MonoDepthPrior(BuiltinPrior):
+    """Built-in backbone features, range from :class:`MonoDepthNet` (RGB input; the pose: gravity, height).
+
+    ``predicted_depth`` is the network's range, its horizontal distance over the ray's horizontal
+    part (:func:`horizontal_norm`; the depth loss supervises the range); ``depth``, which
+    places the anchors and feeds the heads, is the same range detached. The backbone's own depth
+    head is kept (same weights as the other priors' checkpoints) and unused.
+    """
+
+    uses_pose = True
+
+    def __init__(
+        self,
+        widths: tuple[int, int, int, int],
+        out_channels: int,
+        d_max: float,
+        depth_widths: tuple[int, ...],
+    ) -> None:
+        super().__init__(widths, out_channels, d_max)
+        self.depth_net = MonoDepthNet(depth_widths, d_max)
+
+    def predict_range(
+        self,
+        images: Tensor,  # [B, 3, H, W] RGB in [0, 1]
+        intrinsics: Tensor,  # [B, 3, 3] pixels
+        cam_to_world: Tensor,  # [B, 4, 4]
+    ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
+        """The depth network's range (with gradients; stage 0 trains it through this)."""
+        x = mono_depth_inputs(self.normalize_images(images), intrinsics, cam_to_world, self.depth_net.d_max)
+        rho = self.depth_net(x)  # [B, 1, h, w] horizontal distance, metres
+        h4, w4 = rho.shape[-2:]
+        rays = camera_rays(scale_intrinsics(intrinsics.to(rho.dtype), h4 / images.shape[-2]), h4, w4)
+        up = torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(rho.dtype), rays).unsqueeze(1)
+        return (rho / horizontal_norm(up)).clamp(max=self.depth_net.d_max)
+
+    def forward(
+        self,
+        images: Tensor,  # [B, 3, H, W] RGB in [0, 1]
+        intrinsics: Tensor,  # [B, 3, 3] pixels, full resolution
+        depth: Tensor | None = None,  # [B, H, W] ignored (RGB input)
+        quarter_extra: Tensor | None = None,  # [B, widths[1], H/4, W/4] added inside the backbone
+        cam_to_world: Tensor | None = None,  # [B, 4, 4] OpenCV camera to world
+    ) -> PriorOutput:
+        if cam_to_world is None or cam_to_world.shape != (images.shape[0], 4, 4):
+            got = None if cam_to_world is None else list(cam_to_world.shape)
+            raise ValueError(
+                f"MonoDepthPrior needs cam_to_world [{images.shape[0]}, 4, 4] (its depth reads the "
+                f"gravity direction), got {got}"
+            )
+        self.check_images(images, "MonoDepthPrior")
+        f2, f4 = self.backbone(self.normalize_images(images), quarter_extra)
+        d = self.predict_range(images, intrinsics, cam_to_world)
+        return PriorOutput(
+            features=f2,
+            features_quarter=f4,
+            depth=d.detach(),
+            depth_valid=d.new_ones(d.shape).bool(),
+            predicted_depth=d,
+        )
