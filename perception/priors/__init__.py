@@ -36,7 +36,11 @@ def build_prior(config: GPOccConfig) -> GeometryPrior:
         )
     if config.prior == "mono_depth":
         return MonoDepthPrior(
-            config.backbone_widths, config.feature_dim, config.d_max, config.mono_depth_widths
+            config.backbone_widths,
+            config.feature_dim,
+            config.d_max,
+            config.mono_depth_widths,
+            config.mono_depth_downsample,
         )
     if config.prior == "depth_anything":
         from perception.priors.depth_anything import DepthAnythingPrior  # optional extra: import lazily

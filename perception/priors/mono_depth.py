@@ -51,25 +51,36 @@ def horizontal_norm(up: Tensor) -> Tensor:  # [...] world-up component of unit r
 
 
 class MonoDepthNet(nn.Module):
-    """U-Net ``[B, 9, H, W]`` -> a distance ``[B, 1, H/4, W/4]`` in (0, d_max) (the prior's horizontal one).
+    """U-Net ``[B, 9, H, W]`` -> a distance ``[B, 1, H/s, W/s]`` in (0, d_max) (the prior's horizontal one).
 
     Encoder stages at 1/2 ... 1/32 (a strided 3 x 3 convolution, then residual blocks), decoder back
-    to 1/4 with the encoder's stage of the same resolution added (skip connections), so the range
-    keeps the edges of the 1/4 grid while the deepest stage sees the whole 128 x 128 image.
+    to ``1/s`` (``s = 2 ** (out_stage + 1)``: 4 by default, 2 with ``out_stage=0``) with the
+    encoder's stage of the same resolution added (skip connections), so the distance keeps the
+    edges of its grid while the deepest stage sees the whole image.
 
     Args:
         widths: Channels of the stages at 1/2, 1/4, 1/8, 1/16, 1/32.
-        d_max: Bound of the range, metres (``d = d_max * sigmoid``, as ``DepthHead``).
-        initial_depth: Range of the untrained network, metres.
+        d_max: Bound of the distance, metres (``d_max * sigmoid``, as ``DepthHead``).
+        initial_depth: Distance of the untrained network, metres.
+        blocks: Residual blocks per encoder stage.
+        out_stage: The encoder stage whose resolution the output has (0: 1/2, 1: 1/4).
     """
 
     def __init__(
-        self, widths: tuple[int, ...], d_max: float, initial_depth: float = 2.5, blocks: int = 1
+        self,
+        widths: tuple[int, ...],
+        d_max: float,
+        initial_depth: float = 2.5,
+        blocks: int = 1,
+        out_stage: int = 1,
     ) -> None:
         super().__init__()
         if len(widths) != 5:
             raise ValueError(f"MonoDepthNet: widths must be 5 stage widths, got {widths}")
+        if out_stage not in (0, 1):
+            raise ValueError(f"MonoDepthNet: out_stage must be 0 or 1, got {out_stage}")
         self.d_max = float(d_max)
+        self.out_stage = int(out_stage)
         w = [int(x) for x in widths]
         self.encoder = nn.ModuleList(
             [nn.Sequential(ConvNormAct(MONO_DEPTH_INPUTS, w[0], 2), ConvNormAct(w[0], w[0]))]
@@ -78,24 +89,27 @@ class MonoDepthNet(nn.Module):
             self.encoder.append(
                 nn.Sequential(ConvNormAct(w[i - 1], w[i], 2), *[ResidualBlock(w[i]) for _ in range(blocks)])
             )
-        # decoder: 1/32 -> 1/16 -> 1/8 -> 1/4, each an upsample, a 1 x 1 to the skip's width, the skip added
-        self.reduce = nn.ModuleList([nn.Conv2d(w[i + 1], w[i], 1) for i in (3, 2, 1)])
+        # decoder: 1/32 -> 1/16 -> ... -> the output stage, each an upsample, a 1 x 1 to the skip's
+        # width, the skip added
+        self.levels = tuple(range(3, self.out_stage - 1, -1))
+        self.reduce = nn.ModuleList([nn.Conv2d(w[i + 1], w[i], 1) for i in self.levels])
         self.refine = nn.ModuleList(
-            [nn.Sequential(ConvNormAct(w[i], w[i]), ResidualBlock(w[i])) for i in (3, 2, 1)]
+            [nn.Sequential(ConvNormAct(w[i], w[i]), ResidualBlock(w[i])) for i in self.levels]
         )
-        self.head = nn.Sequential(ConvNormAct(w[1], w[1]), nn.Conv2d(w[1], 1, 1))
+        self.head = nn.Sequential(
+            ConvNormAct(w[self.out_stage], w[self.out_stage]), nn.Conv2d(w[self.out_stage], 1, 1)
+        )
         p = min(max(initial_depth / self.d_max, 1e-3), 1 - 1e-3)
         nn.init.constant_(self.head[-1].bias, math.log(p / (1 - p)))
 
-    def forward(self, x: Tensor) -> Tensor:  # [B, 9, H, W] -> [B, 1, H/4, W/4] metres
+    def forward(self, x: Tensor) -> Tensor:  # [B, 9, H, W] -> [B, 1, H/s, W/s] metres
         skips = []
         for stage in self.encoder:
             x = stage(x)
             skips.append(x)
         x = skips[-1]
-        for reduce, refine, skip in zip(
-            self.reduce, self.refine, (skips[3], skips[2], skips[1]), strict=True
-        ):
+        for reduce, refine, level in zip(self.reduce, self.refine, self.levels, strict=True):
+            skip = skips[level]
             x = refine(
                 skip + F.interpolate(reduce(x), size=skip.shape[-2:], mode="bilinear", align_corners=False)
             )
@@ -153,9 +167,14 @@ class MonoDepthPrior(BuiltinPrior):
         out_channels: int,
         d_max: float,
         depth_widths: tuple[int, ...],
+        downsample: int = 1,
     ) -> None:
         super().__init__(widths, out_channels, d_max)
-        self.depth_net = MonoDepthNet(depth_widths, d_max)
+        if downsample not in (1, 2):
+            raise ValueError(f"MonoDepthPrior: downsample must be 1 or 2, got {downsample}")
+        self.downsample = int(downsample)
+        # at half resolution the network decodes one stage further, to the same 1/4 grid of the image
+        self.depth_net = MonoDepthNet(depth_widths, d_max, out_stage=1 if downsample == 1 else 0)
 
     def predict_range(
         self,
@@ -165,7 +184,9 @@ class MonoDepthPrior(BuiltinPrior):
     ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
         """The depth network's range (with gradients; stage 0 trains it through this)."""
         x = mono_depth_inputs(self.normalize_images(images), intrinsics, cam_to_world, self.depth_net.d_max)
-        rho = self.depth_net(x)  # [B, 1, h, w] horizontal distance, metres
+        if self.downsample > 1:  # every channel averaged over 2 x 2 pixels: 4x fewer pixels to convolve
+            x = F.avg_pool2d(x, self.downsample)
+        rho = self.depth_net(x)  # [B, 1, H/4, W/4] horizontal distance, metres
         h4, w4 = rho.shape[-2:]
         rays = camera_rays(scale_intrinsics(intrinsics.to(rho.dtype), h4 / images.shape[-2]), h4, w4)
         up = torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(rho.dtype), rays).unsqueeze(1)

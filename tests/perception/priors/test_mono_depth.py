@@ -79,6 +79,29 @@ def test_the_network_gives_a_bounded_quarter_resolution_range():
     assert float(d.min()) > 0 and float(d.max()) < 6.0
     with pytest.raises(ValueError, match="5 stage widths"):
         MonoDepthNet((8, 8, 16, 16), d_max=6.0)
+    with torch.no_grad():  # decoded one stage further: half the stride
+        assert MonoDepthNet(TINY_DEPTH, 6.0, out_stage=0)(
+            torch.randn(1, MONO_DEPTH_INPUTS, 32, 48)
+        ).shape == (
+            1,
+            1,
+            16,
+            24,
+        )
+
+
+def test_at_half_resolution_the_prior_keeps_the_quarter_grid_and_sees_the_pooled_inputs():
+    torch.manual_seed(0)
+    prior = MonoDepthPrior((8, 8, 16, 16), 16, 6.0, TINY_DEPTH, downsample=2).eval()
+    images, k, c2w = torch.rand(2, 3, 64, 96), _K(2, 64, 96), _pitched(2, -10.0)
+    with torch.no_grad():
+        d = prior.predict_range(images, k, c2w)
+        x = torch.nn.functional.avg_pool2d(mono_depth_inputs(prior.normalize_images(images), k, c2w, 6.0), 2)
+        rho = prior.depth_net(x)
+    assert d.shape == (2, 1, 16, 24) and rho.shape == d.shape
+    assert bool((d >= rho - 1e-6).all())  # range >= horizontal distance
+    with pytest.raises(ValueError, match="downsample must be 1 or 2"):
+        MonoDepthPrior((8, 8, 16, 16), 16, 6.0, TINY_DEPTH, downsample=4)
 
 
 def test_the_prior_detaches_the_depth_it_hands_to_the_heads():
@@ -148,3 +171,5 @@ def test_config_checks_the_depth_widths():
     with pytest.raises(ValueError, match="mono_depth_widths must be 5 positive ints"):
         preset("gpocc", prior="mono_depth", mono_depth_widths=(8, 8, 16, 16))
     assert preset("gpocc", prior="mono_depth").mono_depth_widths == (32, 48, 96, 128, 192)
+    with pytest.raises(ValueError, match="mono_depth_downsample must be 1 or 2"):
+        preset("gpocc", prior="mono_depth", mono_depth_downsample=3)
