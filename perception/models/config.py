@@ -38,7 +38,7 @@ class GPOccConfig(StrictConfig):
             Depth-Anything-V2 through ``transformers`` (needs ``depth_anything_path``), or the
             built-in backbone whose depth is replaced by sensor depth (RGB-D input), or the built-in
             backbone's features with the range of its own monocular depth network
-            (``"mono_depth"``, ``perception/priors/mono_depth.py``: RGB input and the pose's gravity).
+            (``"mono_depth"``, ``perception/priors/mono_depth.py``: RGB input, the pose's gravity and height).
         depth_anything_path: Local folder of a ``DepthAnythingForDepthEstimation`` checkpoint.
         sensor_depth_reduce: How a 4 x 4 block of valid sensor z-depths becomes one 1/4-resolution
             depth ("median" is robust to edge pixels, "min" keeps the nearest surface).

@@ -215,7 +215,9 @@ class GPOccModel(nn.Module):
             state: A ``state_dict`` of a ``GPOccModel``.
 
         Returns:
-            The names of the modules that started as identities (empty for the same architecture).
+            The names of the modules that started fresh (empty for the same architecture): the
+            optional modules, which start as identities, and ``"prior.depth_net"`` when a
+            ``"mono_depth"`` prior's depth network is absent, which keeps its initial weights.
 
         Raises:
             ValueError: the source has weights this model lacks, a module only in part, or weights

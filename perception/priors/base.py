@@ -59,7 +59,7 @@ class GeometryPrior(nn.Module):
 
     #: Channels C of ``features_quarter``.
     out_channels: int
-    #: Whether ``forward`` needs ``cam_to_world=`` (``[B, 4, 4]``): priors that read the gravity direction.
+    #: Whether ``forward`` needs ``cam_to_world=`` (``[B, 4, 4]``): priors that read the pose (gravity, height).
     uses_pose: bool = False
 
     def normalize_images(self, images: Tensor) -> Tensor:  # [B, 3, H, W] in [0, 1] -> normalised

@@ -48,7 +48,7 @@ class OccupancyTrainConfig(StrictConfig):
         init_checkpoint: Start from this model checkpoint's weights (e.g. a finished stage 1); a model
             without fusion or offsets may start a preset with them, which begin as identities
             (``GPOccModel.warm_start``).
-        prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth Huber loss (frames,
+        prior_steps: Stage 0 optimiser steps: the geometry prior alone on the depth loss (frames,
             ``prior_batch_size`` per process, randomly mirrored left-right); 0 = no stage 0.
         prior_data_dirs: More data set folders whose frames stage 0 draws from beside ``data_dir``'s
             (the depth loss needs no occupancy, so a depth network can learn from more rooms than

@@ -141,7 +141,7 @@ class TrainingStep(nn.Module):
 
 
 class PriorStep(nn.Module):
-    """Stage 0: the geometry prior alone, Huber loss on its range (paper sec:loss, L_depth)."""
+    """Stage 0: the geometry prior alone, the depth loss on its range (paper sec:loss, L_depth; ``LossConfig.depth_loss``)."""
 
     def __init__(self, model: GPOccModel, loss: LossConfig) -> None:
         super().__init__()
