@@ -31,7 +31,7 @@ def test_prior_frames_are_the_monocular_frames_in_the_same_order(tiny_dataset):
     assert len(prior) == len(frames)
     for i in range(len(frames)):
         a, b = frames[i], prior[i]
-        assert set(b) == {"images", "depth", "intrinsics"}
+        assert set(b) == {"images", "depth", "intrinsics", "cam_to_world"}
         for k in b:
             assert torch.equal(a[k], b[k]), (i, k)
     assert len(prior.index._cache) == tiny_dataset.num_scenes  # every sequence decoded once, then kept
