@@ -48,7 +48,7 @@ def range_errors(checkpoint: str, frames: dict[str, torch.Tensor], batch: int = 
         for i in range(0, len(frames["images"]), batch):
             images, k = frames["images"][i : i + batch], frames["intrinsics"][i : i + batch]
             pose = {"cam_to_world": frames["cam_to_world"][i : i + batch]} if prior.uses_pose else {}
-            # the prior's own prediction (a sensor-depth prior's backbone head, not the measurement)
+            # the prior's own prediction, the range the depth loss supervises
             predicted = prior(images, k, **pose).predicted_depth  # [b, 1, H/4, W/4] range, metres
             target, valid = downsample_depth_to_range(frames["depth"][i : i + batch].float(), k.float())
             errors.append((predicted - target).abs()[valid])
