@@ -45,6 +45,14 @@ _HORIZON = 1e-3  # rays with a world-up component above -_HORIZON never meet the
 _MIN_HORIZONTAL = 0.1  # the horizontal part of a unit ray is clamped here (rays within 6 deg of vertical)
 
 
+def ray_up(
+    rays: Tensor,  # [B, h, w, 3] unit rays, camera frame
+    cam_to_world: Tensor,  # [B, 4, 4] OpenCV camera to world (z up)
+) -> Tensor:  # -> [B, h, w]
+    """The world-up component of every camera ray (its world z)."""
+    return torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(rays.dtype), rays)
+
+
 def horizontal_norm(up: Tensor) -> Tensor:  # [...] world-up component of unit rays -> [...] in [0.1, 1]
     """``sqrt(1 - u^2)``: the length of a unit ray's horizontal part (range = horizontal distance / it)."""
     return (1.0 - up * up).clamp(min=_MIN_HORIZONTAL**2).sqrt()
@@ -132,7 +140,7 @@ def mono_depth_inputs(
     h, w = images.shape[-2:]
     dt = images.dtype
     rays = camera_rays(intrinsics.to(dt), h, w)  # [B, H, W, 3] camera
-    up = torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(dt), rays)  # [B, H, W] world z of the ray
+    up = ray_up(rays, cam_to_world)  # [B, H, W] world z of the ray
     height = cam_to_world[:, 2, 3].to(dt).view(-1, 1, 1).expand_as(up)  # [B, H, W] metres
     floor = torch.where(
         up < -_HORIZON, height * horizontal_norm(up) / (-up).clamp(min=_HORIZON), torch.full_like(up, d_max)
@@ -183,13 +191,21 @@ class MonoDepthPrior(BuiltinPrior):
         cam_to_world: Tensor,  # [B, 4, 4]
     ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
         """The depth network's range (with gradients; stage 0 trains it through this)."""
-        x = mono_depth_inputs(self.normalize_images(images), intrinsics, cam_to_world, self.depth_net.d_max)
+        return self._range(self.normalize_images(images), intrinsics, cam_to_world)
+
+    def _range(
+        self,
+        normalized: Tensor,  # [B, 3, H, W] normalised RGB
+        intrinsics: Tensor,  # [B, 3, 3] pixels
+        cam_to_world: Tensor,  # [B, 4, 4]
+    ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
+        x = mono_depth_inputs(normalized, intrinsics, cam_to_world, self.depth_net.d_max)
         if self.downsample > 1:  # every channel averaged over 2 x 2 pixels: 4x fewer pixels to convolve
             x = F.avg_pool2d(x, self.downsample)
         rho = self.depth_net(x)  # [B, 1, H/4, W/4] horizontal distance, metres
         h4, w4 = rho.shape[-2:]
-        rays = camera_rays(scale_intrinsics(intrinsics.to(rho.dtype), h4 / images.shape[-2]), h4, w4)
-        up = torch.einsum("bc,bhwc->bhw", cam_to_world[:, 2, :3].to(rho.dtype), rays).unsqueeze(1)
+        rays = camera_rays(scale_intrinsics(intrinsics.to(rho.dtype), h4 / normalized.shape[-2]), h4, w4)
+        up = ray_up(rays, cam_to_world).unsqueeze(1)
         return (rho / horizontal_norm(up)).clamp(max=self.depth_net.d_max)
 
     def forward(
@@ -207,8 +223,9 @@ class MonoDepthPrior(BuiltinPrior):
                 f"gravity direction), got {got}"
             )
         self.check_images(images, "MonoDepthPrior")
-        f2, f4 = self.backbone(self.normalize_images(images), quarter_extra)
-        d = self.predict_range(images, intrinsics, cam_to_world)
+        normalized = self.normalize_images(images)  # once, for the backbone and the depth network
+        f2, f4 = self.backbone(normalized, quarter_extra)
+        d = self._range(normalized, intrinsics, cam_to_world)
         return PriorOutput(
             features=f2,
             features_quarter=f4,
