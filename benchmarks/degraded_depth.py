@@ -31,7 +31,7 @@ from tqdm import tqdm
 
 from perception.checkpoints import load_checkpoint
 from perception.data.datasets import rgbd_to_tensors
-from perception.data.shards import read_manifest, read_sequence, shard_name, write_manifest, write_shard
+from perception.data.shards import read_manifest, read_sequence, write_manifest, write_shard
 from perception.priors.base import GeometryPrior
 from perception.priors.sensor_depth import downsample_depth_to_range
 
@@ -81,8 +81,7 @@ def build(data: str, prior_checkpoint: str, alpha: float, out_dir: str) -> np.nd
         raise SystemExit(f"--out-dir {out_dir} is the source data set; choose a new folder")
     manifest = read_manifest(src)
     prior = load_checkpoint(prior_checkpoint).model.prior.eval()
-    new = copy.deepcopy(manifest)
-    new["complete"] = False
+    new = copy.deepcopy(manifest)  # written only once every shard is, so it is complete as copied
     errors = []
     for entry in tqdm(new["shards"], desc=f"degrading {src.name} (alpha {alpha})"):
         sequences = {}
@@ -91,9 +90,7 @@ def build(data: str, prior_checkpoint: str, alpha: float, out_dir: str) -> np.nd
             degraded = degrade_depth(prior, arrays, alpha)
             errors.append(range_error(arrays["depth"], degraded, arrays["intrinsics"]))
             sequences[s] = {**arrays, "depth": degraded}
-        entry["sha256"] = write_shard(dst / shard_name(entry["index"]), sequences)
-        entry["file"] = shard_name(entry["index"])
-    new["complete"] = True
+        entry["sha256"] = write_shard(dst / entry["file"], sequences)
     new["degraded_depth"] = {
         "source": str(src.resolve()),
         "prior_checkpoint": str(Path(prior_checkpoint).resolve()),
