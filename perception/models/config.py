@@ -45,6 +45,8 @@ class GPOccConfig(StrictConfig):
         mono_depth_widths: Stage widths (1/2 ... 1/32) of the ``"mono_depth"`` prior's depth network.
         mono_depth_downsample: That network sees the image downsampled by this factor (1 or 2; 2 is
             4x cheaper and decodes one stage further, to the same 1/4 grid).
+        mono_depth_floor_contact: That network's distance is gated with the floor distance of the
+            cells below each cell in its column (``perception/priors/floor_contact.py``; our addition).
         feature_dim: Channels C of F^(1/4), the fused tokens and the anchor queries.
         backbone_widths: Channels of the built-in backbone's stages at 1/2, 1/4, 1/8, 1/16.
         num_anchors: K, anchors per 1/4-resolution ray (sec:ray; 1 = the "without volumetric ray
@@ -85,6 +87,7 @@ class GPOccConfig(StrictConfig):
     sensor_depth_reduce: DepthReduce = "median"
     mono_depth_widths: tuple[int, int, int, int, int] = (32, 48, 96, 128, 192)
     mono_depth_downsample: int = 1
+    mono_depth_floor_contact: bool = False
     feature_dim: int = 64
     backbone_widths: tuple[int, int, int, int] = (24, 48, 96, 128)
     num_anchors: int = 16
@@ -125,6 +128,10 @@ class GPOccConfig(StrictConfig):
         if len(self.backbone_widths) != 4 or min(self.backbone_widths) <= 0:
             raise ValueError(
                 f"GPOccConfig.backbone_widths must be 4 positive ints, got {self.backbone_widths}"
+            )
+        if self.mono_depth_floor_contact and self.prior != "mono_depth":
+            raise ValueError(
+                f"GPOccConfig.mono_depth_floor_contact needs prior='mono_depth', got prior={self.prior!r}"
             )
         if self.mono_depth_downsample not in (1, 2):
             raise ValueError(

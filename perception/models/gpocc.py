@@ -40,6 +40,9 @@ from perception.priors.sensor_depth import downsample_depth_to_range
 from perception.splatting import gaussians_to_occupancy
 
 _DEPTH_NET_PREFIX = "prior.depth_net."  # perception.priors.mono_depth.MonoDepthPrior.depth_net
+_FLOOR_CONTACT_PREFIX = (
+    "prior.floor_contact."  # MonoDepthPrior.floor_contact (perception/priors/floor_contact.py)
+)
 
 
 @dataclass
@@ -216,8 +219,9 @@ class GPOccModel(nn.Module):
 
         Returns:
             The names of the modules that started fresh (empty for the same architecture): the
-            optional modules, which start as identities, and ``"prior.depth_net"`` when a
-            ``"mono_depth"`` prior's depth network is absent, which keeps its initial weights.
+            optional modules, which start as identities, ``"prior.depth_net"`` when a
+            ``"mono_depth"`` prior's depth network is absent, which keeps its initial weights, and
+            ``"prior.floor_contact"`` when its floor contact is (it starts closed, the identity).
 
         Raises:
             ValueError: the source has weights this model lacks, a module only in part, or weights
@@ -241,9 +245,13 @@ class GPOccModel(nn.Module):
         # A "mono_depth" prior's depth network may be absent (an RGB-D or built-in model's backbone
         # under a new depth network): it keeps its initial weights, which stage 0 then trains.
         missing = [key for key in result.missing_keys if not key.startswith(_DEPTH_NET_PREFIX)]
-        depth_net = {key for key in self.state_dict() if key.startswith(_DEPTH_NET_PREFIX)}
-        if depth_net & set(result.missing_keys) not in (set(), depth_net):
-            raise ValueError(f"GPOccModel.warm_start: the source has only part of {_DEPTH_NET_PREFIX}*")
+        # so may its floor contact (it starts as the identity on the network's distance, alpha = 0)
+        contact = [key for key in missing if key.startswith(_FLOOR_CONTACT_PREFIX)]
+        missing = [key for key in missing if not key.startswith(_FLOOR_CONTACT_PREFIX)]
+        for prefix in (_DEPTH_NET_PREFIX, _FLOOR_CONTACT_PREFIX):
+            module = {key for key in self.state_dict() if key.startswith(prefix)}
+            if module & set(result.missing_keys) not in (set(), module):
+                raise ValueError(f"GPOccModel.warm_start: the source has only part of {prefix}*")
         # each of this model's keys -> its top-level module ("fusion.cam_mlp.0.weight" -> "fusion")
         module_of = {key: key.split(".", 1)[0] for key in self.state_dict()}
         fresh = sorted({module_of[key] for key in missing})
@@ -252,12 +260,15 @@ class GPOccModel(nn.Module):
             absent = [key for key in missing if module_of[key] not in optional]
             raise ValueError(
                 "GPOccModel.warm_start: the source lacks weights that are not a whole optional module "
-                f"({(absent or missing)[:3]}...); only {sorted(optional)} and {_DEPTH_NET_PREFIX}* may be absent"
+                f"({(absent or missing)[:3]}...); only {sorted(optional)}, {_DEPTH_NET_PREFIX}* and "
+                f"{_FLOOR_CONTACT_PREFIX}* may be absent"
             )
         for name in fresh:
             optional[name].start_as_identity_()
-        if len(missing) != len(result.missing_keys):
+        if len(missing) + len(contact) != len(result.missing_keys):
             fresh.append(_DEPTH_NET_PREFIX.rstrip("."))
+        if contact:
+            fresh.append(_FLOOR_CONTACT_PREFIX.rstrip("."))
         return fresh
 
     # --- internals ------------------------------------------------------------------------------

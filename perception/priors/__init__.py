@@ -41,6 +41,7 @@ def build_prior(config: GPOccConfig) -> GeometryPrior:
             config.d_max,
             config.mono_depth_widths,
             config.mono_depth_downsample,
+            config.mono_depth_floor_contact,
         )
     if config.prior == "depth_anything":
         from perception.priors.depth_anything import DepthAnythingPrior  # optional extra: import lazily

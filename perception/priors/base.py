@@ -30,6 +30,8 @@ class PriorOutput:
             prior) or True everywhere for a predicted depth.
         predicted_depth: ``[B, 1, H/4, W/4]`` MLP_depth's own prediction (equal to ``depth`` unless a
             measurement replaced it); the depth loss supervises this one.
+        auxiliary_depth: ``[B, 1, H/4, W/4]`` a second range that stage 0 supervises beside it (the
+            ``"mono_depth"`` prior's floor contact, ``perception/priors/floor_contact.py``), or None.
     """
 
     features: Tensor
@@ -37,6 +39,7 @@ class PriorOutput:
     depth: Tensor
     depth_valid: Tensor
     predicted_depth: Tensor
+    auxiliary_depth: Tensor | None = None
 
 
 class DepthHead(nn.Module):

@@ -35,6 +35,7 @@ from torch import Tensor, nn
 
 from perception.priors.base import PriorOutput
 from perception.priors.builtin import BuiltinPrior, ConvNormAct, ResidualBlock
+from perception.priors.floor_contact import ColumnFloorContact
 from perception.priors.rays import camera_rays, scale_intrinsics
 
 #: Input channels of :class:`MonoDepthNet`: normalised RGB, unit camera ray, the ray's world-up
@@ -43,6 +44,7 @@ MONO_DEPTH_INPUTS = 9
 _HEIGHT_SCALE_M = 1.5  # a typical camera height: the height channel is about 1
 _HORIZON = 1e-3  # rays with a world-up component above -_HORIZON never meet the floor
 _MIN_HORIZONTAL = 0.1  # the horizontal part of a unit ray is clamped here (rays within 6 deg of vertical)
+_MAX_CONTACT_ROWS = 256  # rows of the range grid the floor contact's offset bias covers (a 1024-px image)
 
 
 def ray_up(
@@ -56,6 +58,22 @@ def ray_up(
 def horizontal_norm(up: Tensor) -> Tensor:  # [...] world-up component of unit rays -> [...] in [0.1, 1]
     """``sqrt(1 - u^2)``: the length of a unit ray's horizontal part (range = horizontal distance / it)."""
     return (1.0 - up * up).clamp(min=_MIN_HORIZONTAL**2).sqrt()
+
+
+def floor_distance(
+    up: Tensor,  # [B, h, w] world-up component of each unit ray
+    height: Tensor,  # [B] camera height above the floor, metres
+    d_max: float = math.inf,
+) -> tuple[Tensor, Tensor]:  # -> ([B, h, w] metres, d_max where the ray misses; [B, h, w] bool)
+    """The horizontal distance ``z_c sqrt(1 - u^2) / -u`` at which each ray meets the floor z = 0.
+
+    Returns the distance, clamped to ``d_max`` (and ``d_max`` where the ray does not go down), and
+    where the ray meets the floor within ``d_max``.
+    """
+    height = height.to(up.dtype).view(-1, 1, 1)
+    down = up < -_HORIZON
+    dist = height * horizontal_norm(up) / (-up).clamp(min=_HORIZON)
+    return torch.where(down, dist.clamp(max=d_max), torch.full_like(up, d_max)), down & (dist < d_max)
 
 
 class MonoDepthNet(nn.Module):
@@ -111,6 +129,14 @@ class MonoDepthNet(nn.Module):
         nn.init.constant_(self.head[-1].bias, math.log(p / (1 - p)))
 
     def forward(self, x: Tensor) -> Tensor:  # [B, 9, H, W] -> [B, 1, H/s, W/s] metres
+        return self.distance(self.features(x))
+
+    def distance(self, features: Tensor) -> Tensor:  # [B, C, H/s, W/s] -> [B, 1, H/s, W/s] metres
+        """The head: the last features to the distance in (0, d_max)."""
+        return self.d_max * torch.sigmoid(self.head(features))
+
+    def features(self, x: Tensor) -> Tensor:  # [B, 9, H, W] -> [B, widths[out_stage], H/s, W/s]
+        """The decoder's last feature map (what the head and :class:`ColumnFloorContact` read)."""
         skips = []
         for stage in self.encoder:
             x = stage(x)
@@ -121,7 +147,7 @@ class MonoDepthNet(nn.Module):
             x = refine(
                 skip + F.interpolate(reduce(x), size=skip.shape[-2:], mode="bilinear", align_corners=False)
             )
-        return self.d_max * torch.sigmoid(self.head(x))
+        return x
 
 
 def mono_depth_inputs(
@@ -142,10 +168,7 @@ def mono_depth_inputs(
     rays = camera_rays(intrinsics.to(dt), h, w)  # [B, H, W, 3] camera
     up = ray_up(rays, cam_to_world)  # [B, H, W] world z of the ray
     height = cam_to_world[:, 2, 3].to(dt).view(-1, 1, 1).expand_as(up)  # [B, H, W] metres
-    floor = torch.where(
-        up < -_HORIZON, height * horizontal_norm(up) / (-up).clamp(min=_HORIZON), torch.full_like(up, d_max)
-    )
-    floor = floor.clamp(0.0, d_max) / d_max
+    floor = floor_distance(up, cam_to_world[:, 2, 3], d_max)[0] / d_max
     return torch.cat(
         [
             images,
@@ -176,13 +199,18 @@ class MonoDepthPrior(BuiltinPrior):
         d_max: float,
         depth_widths: tuple[int, ...],
         downsample: int = 1,
+        floor_contact: bool = False,
     ) -> None:
         super().__init__(widths, out_channels, d_max)
         if downsample not in (1, 2):
             raise ValueError(f"MonoDepthPrior: downsample must be 1 or 2, got {downsample}")
         self.downsample = int(downsample)
         # at half resolution the network decodes one stage further, to the same 1/4 grid of the image
-        self.depth_net = MonoDepthNet(depth_widths, d_max, out_stage=1 if downsample == 1 else 0)
+        out_stage = 1 if downsample == 1 else 0
+        self.depth_net = MonoDepthNet(depth_widths, d_max, out_stage=out_stage)
+        self.floor_contact = (
+            ColumnFloorContact(int(depth_widths[out_stage]), _MAX_CONTACT_ROWS) if floor_contact else None
+        )
 
     def predict_range(
         self,
@@ -191,22 +219,31 @@ class MonoDepthPrior(BuiltinPrior):
         cam_to_world: Tensor,  # [B, 4, 4]
     ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
         """The depth network's range (with gradients; stage 0 trains it through this)."""
-        return self._range(self.normalize_images(images), intrinsics, cam_to_world)
+        return self._range(self.normalize_images(images), intrinsics, cam_to_world)[0]
 
     def _range(
         self,
         normalized: Tensor,  # [B, 3, H, W] normalised RGB
         intrinsics: Tensor,  # [B, 3, 3] pixels
         cam_to_world: Tensor,  # [B, 4, 4]
-    ) -> Tensor:  # -> [B, 1, H/4, W/4] metres
-        x = mono_depth_inputs(normalized, intrinsics, cam_to_world, self.depth_net.d_max)
+    ) -> tuple[Tensor, Tensor | None]:  # -> [B, 1, H/4, W/4] metres; the floor contact's range or None
+        """The range, and the floor contact's own range when the prior has one (its auxiliary loss)."""
+        d_max = self.depth_net.d_max
+        x = mono_depth_inputs(normalized, intrinsics, cam_to_world, d_max)
         if self.downsample > 1:  # every channel averaged over 2 x 2 pixels: 4x fewer pixels to convolve
             x = F.avg_pool2d(x, self.downsample)
-        rho = self.depth_net(x)  # [B, 1, H/4, W/4] horizontal distance, metres
+        features = self.depth_net.features(x)
+        rho = self.depth_net.distance(features)  # [B, 1, H/4, W/4] horizontal distance, metres
         h4, w4 = rho.shape[-2:]
         rays = camera_rays(scale_intrinsics(intrinsics.to(rho.dtype), h4 / normalized.shape[-2]), h4, w4)
-        up = ray_up(rays, cam_to_world).unsqueeze(1)
-        return (rho / horizontal_norm(up)).clamp(max=self.depth_net.d_max)
+        up = ray_up(rays, cam_to_world)  # [B, H/4, W/4]
+        horizontal = horizontal_norm(up).unsqueeze(1)
+        contact = None
+        if self.floor_contact is not None:
+            floor, usable = floor_distance(up, cam_to_world[:, 2, 3], d_max)
+            rho, contact = self.floor_contact(features, rho, floor, usable)
+            contact = (contact / horizontal).clamp(max=d_max)
+        return (rho / horizontal).clamp(max=d_max), contact
 
     def forward(
         self,
@@ -225,11 +262,12 @@ class MonoDepthPrior(BuiltinPrior):
         self.check_images(images, "MonoDepthPrior")
         normalized = self.normalize_images(images)  # once, for the backbone and the depth network
         f2, f4 = self.backbone(normalized, quarter_extra)
-        d = self._range(normalized, intrinsics, cam_to_world)
+        d, contact = self._range(normalized, intrinsics, cam_to_world)
         return PriorOutput(
             features=f2,
             features_quarter=f4,
             depth=d.detach(),
             depth_valid=d.new_ones(d.shape).bool(),
             predicted_depth=d,
+            auxiliary_depth=contact,
         )

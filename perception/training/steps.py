@@ -152,14 +152,26 @@ class PriorStep(nn.Module):
         images, intrinsics = batch["images"], batch["intrinsics"]  # [B, T, 3, H, W]; [B, T, 3, 3] pixels
         b, t = images.shape[:2]
         pose = {"cam_to_world": batch["cam_to_world"].flatten(0, 1)} if self.prior.uses_pose else {}
-        pred = self.prior(
-            images.flatten(0, 1), intrinsics.flatten(0, 1), **pose
-        ).predicted_depth  # [B*T, 1, h, w]
+        out = self.prior(images.flatten(0, 1), intrinsics.flatten(0, 1), **pose)
         c = self.loss_config
-        loss = depth_huber_loss(
-            pred.view(b, t, *pred.shape[-2:]), batch["depth"], intrinsics, c.huber_delta, form=c.depth_loss
-        )  # batch["depth"]: [B, T, H, W] z-depth, metres
-        return loss, {"total": loss.detach(), "depth": loss.detach()}
+
+        def depth_loss(pred: Tensor) -> Tensor:  # [B*T, 1, h, w] range, metres -> []
+            return depth_huber_loss(
+                pred.view(b, t, *pred.shape[-2:]),
+                batch["depth"],
+                intrinsics,
+                c.huber_delta,
+                form=c.depth_loss,
+            )  # batch["depth"]: [B, T, H, W] z-depth, metres
+
+        depth = depth_loss(out.predicted_depth)
+        stats = {"depth": depth.detach()}
+        loss = depth
+        if out.auxiliary_depth is not None:  # a second range of the prior's own (its floor contact)
+            auxiliary = depth_loss(out.auxiliary_depth)
+            loss = loss + auxiliary
+            stats["auxiliary_depth"] = auxiliary.detach()
+        return loss, {"total": loss.detach(), **stats}
 
 
 class SemanticStep(nn.Module):
