@@ -117,23 +117,14 @@ def scale_oracle_error(
     return torch.cat(errors)
 
 
-def predict(
-    checkpoint: str, frames: dict[str, torch.Tensor], batch: int = 16
-) -> tuple[torch.Tensor, torch.Tensor]:
+def predict(checkpoint: str, frames: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
     """The prior's range ``[N, h, w]`` and its mirror-averaged range ``[N, h, w]`` (metres)."""
     prior = load_checkpoint(checkpoint).model.prior.eval()
-    plain, averaged = [], []
-    with torch.inference_mode():
-        for i in range(0, len(frames["images"]), batch):
-            part = {k: v[i : i + batch].unsqueeze(1) for k, v in frames.items()}  # [b, 1, ...]
-            flipped = mirror_frames(part, torch.ones(part["images"].shape[0], dtype=torch.bool))
-            out = []
-            for f in (part, flipped):
-                pose = {"cam_to_world": f["cam_to_world"][:, 0]} if prior.uses_pose else {}
-                out.append(prior(f["images"][:, 0], f["intrinsics"][:, 0], **pose).predicted_depth[:, 0])
-            plain.append(out[0])
-            averaged.append(0.5 * (out[0] + out[1].flip(-1)))
-    return torch.cat(plain), torch.cat(averaged)
+    sequences = {k: v.unsqueeze(1) for k, v in frames.items()}  # [N, 1, ...]: mirror_frames' layout
+    mirrored = mirror_frames(sequences, torch.ones(len(frames["images"]), dtype=torch.bool))
+    plain = prior_range_error.predicted_ranges(prior, frames)[:, 0]
+    flipped = prior_range_error.predicted_ranges(prior, {k: v[:, 0] for k, v in mirrored.items()})[:, 0]
+    return plain, 0.5 * (plain + flipped.flip(-1))
 
 
 def main() -> None:

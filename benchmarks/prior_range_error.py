@@ -22,6 +22,7 @@ from tqdm import tqdm
 
 from perception.checkpoints import load_checkpoint
 from perception.data import PriorFrameDataset
+from perception.priors.base import GeometryPrior
 from perception.priors.sensor_depth import downsample_depth_to_range
 
 WITHIN_M = 0.16
@@ -40,19 +41,23 @@ def val_frames(data: str, max_sequences: int, frame_stride: int) -> dict[str, to
     return {k: torch.cat([it[k] for it in items]) for k in items[0]}
 
 
-def range_errors(checkpoint: str, frames: dict[str, torch.Tensor], batch: int = 16) -> torch.Tensor:
-    """``[M]`` absolute range errors (m) of the checkpoint's prior over every cell with a hit."""
-    prior = load_checkpoint(checkpoint).model.prior.eval()
-    errors = []
+def predicted_ranges(prior: GeometryPrior, frames: dict[str, torch.Tensor], batch: int = 16) -> torch.Tensor:
+    """``[N, 1, H/4, W/4]`` the prior's own range (metres, ``predicted_depth``) for every frame."""
+    out = []
     with torch.inference_mode():
         for i in range(0, len(frames["images"]), batch):
             images, k = frames["images"][i : i + batch], frames["intrinsics"][i : i + batch]
             pose = {"cam_to_world": frames["cam_to_world"][i : i + batch]} if prior.uses_pose else {}
             # the prior's own prediction, the range the depth loss supervises
-            predicted = prior(images, k, **pose).predicted_depth  # [b, 1, H/4, W/4] range, metres
-            target, valid = downsample_depth_to_range(frames["depth"][i : i + batch].float(), k.float())
-            errors.append((predicted - target).abs()[valid])
-    return torch.cat(errors)
+            out.append(prior(images, k, **pose).predicted_depth)
+    return torch.cat(out)
+
+
+def range_errors(checkpoint: str, frames: dict[str, torch.Tensor]) -> torch.Tensor:
+    """``[M]`` absolute range errors (m) of the checkpoint's prior over every cell with a hit."""
+    predicted = predicted_ranges(load_checkpoint(checkpoint).model.prior.eval(), frames)
+    target, valid = downsample_depth_to_range(frames["depth"].float(), frames["intrinsics"].float())
+    return (predicted - target).abs()[valid]
 
 
 def main() -> None:

@@ -43,6 +43,7 @@ _DEPTH_NET_PREFIX = "prior.depth_net."  # perception.priors.mono_depth.MonoDepth
 _FLOOR_CONTACT_PREFIX = (
     "prior.floor_contact."  # MonoDepthPrior.floor_contact (perception/priors/floor_contact.py)
 )
+_FRESH_PRIOR_PREFIXES = (_DEPTH_NET_PREFIX, _FLOOR_CONTACT_PREFIX)  # prior parts that may start fresh
 
 
 @dataclass
@@ -243,15 +244,17 @@ class GPOccModel(nn.Module):
                 f"({result.unexpected_keys[:3]}...): start from a model without those modules"
             )
         # A "mono_depth" prior's depth network may be absent (an RGB-D or built-in model's backbone
-        # under a new depth network): it keeps its initial weights, which stage 0 then trains.
-        missing = [key for key in result.missing_keys if not key.startswith(_DEPTH_NET_PREFIX)]
-        # so may its floor contact (it starts as the identity on the network's distance, alpha = 0)
-        contact = [key for key in missing if key.startswith(_FLOOR_CONTACT_PREFIX)]
-        missing = [key for key in missing if not key.startswith(_FLOOR_CONTACT_PREFIX)]
-        for prefix in (_DEPTH_NET_PREFIX, _FLOOR_CONTACT_PREFIX):
+        # under a new depth network): it keeps its initial weights, which stage 0 then trains. So
+        # may its floor contact (it starts as the identity on the network's distance, alpha = 0).
+        fresh_prior = []
+        for prefix in _FRESH_PRIOR_PREFIXES:
             module = {key for key in self.state_dict() if key.startswith(prefix)}
-            if module & set(result.missing_keys) not in (set(), module):
+            lacking = module & set(result.missing_keys)
+            if lacking not in (set(), module):
                 raise ValueError(f"GPOccModel.warm_start: the source has only part of {prefix}*")
+            if lacking:
+                fresh_prior.append(prefix.rstrip("."))
+        missing = [key for key in result.missing_keys if not key.startswith(_FRESH_PRIOR_PREFIXES)]
         # each of this model's keys -> its top-level module ("fusion.cam_mlp.0.weight" -> "fusion")
         module_of = {key: key.split(".", 1)[0] for key in self.state_dict()}
         fresh = sorted({module_of[key] for key in missing})
@@ -265,11 +268,7 @@ class GPOccModel(nn.Module):
             )
         for name in fresh:
             optional[name].start_as_identity_()
-        if len(missing) + len(contact) != len(result.missing_keys):
-            fresh.append(_DEPTH_NET_PREFIX.rstrip("."))
-        if contact:
-            fresh.append(_FLOOR_CONTACT_PREFIX.rstrip("."))
-        return fresh
+        return fresh + fresh_prior
 
     # --- internals ------------------------------------------------------------------------------
     def _fused_features(
